@@ -1,0 +1,538 @@
+//! The DSMC propagator: steps of cache blocks, mixing between blocks, rescaling (HCS) or
+//! white-noise kicks (thermostat), the rescaled-time clock, and the window's batches.
+//!
+//! Units inside: `m = 1`, length `1 / (n g2 pi sigma^2)`, velocity `sqrt(T0/m)`. Then a pair
+//! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
+//! displacement of PHYSICS.md is `X~ = X 2 sqrt(2/pi)` (because `v_T tau_c` is constant).
+
+use super::block::{block_moments, collide_block, flush_displacements, BlockView, CollisionStats};
+use crate::gas::Gas;
+use crate::model::Material;
+use crate::observe::{Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot};
+use crate::rng::{stream, Purpose, Rng};
+use rand::{Rng as _, RngExt};
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// What drives the gas besides collisions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Drive {
+    /// Homogeneous cooling: no forcing; velocities and spins are rescaled every step.
+    Cooling,
+    /// White noise on translational velocities, `chi2 = chi^2` in internal units.
+    WhiteNoise { chi2: f64 },
+}
+
+/// Everything the propagator needs, resolved from the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DsmcConfig {
+    pub material: Material,
+    pub particles: usize,
+    pub drive: Drive,
+    /// Carry spin arrays (off only for smooth spheres, where spins cannot act back).
+    pub spin: bool,
+    /// Track displacements (only when diffusion is measured).
+    pub track: bool,
+    /// Step length in rescaled time (about collisions per particle per step).
+    pub dtau: f64,
+    /// Target particles per cache block (the whole gas is one block if it is smaller).
+    pub block_size: usize,
+    /// Chunks each block is cut into when particles move between blocks.
+    pub chunks: usize,
+    /// Discarded transient and measurement window, in collisions per particle.
+    pub transient: f64,
+    pub window: f64,
+    /// Batch length in rescaled time (also the MSD segment length).
+    pub batch: f64,
+    /// Initial `R/T`.
+    pub r0: f64,
+    pub seed: u64,
+    /// Keep one series point every this many steps.
+    pub series_every: usize,
+}
+
+/// A run that could not go on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunError {
+    /// A non-finite value appeared in the state.
+    NonFinite { replica: u64, step: u64, quantity: &'static str },
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::NonFinite { replica, step, quantity } => {
+                write!(f, "non-finite {quantity} in replica {replica} at step {step}")
+            }
+        }
+    }
+}
+
+/// Shared progress counter (collisions done, all replicas) and stop flag.
+#[derive(Debug, Default)]
+pub struct Control {
+    pub collisions: AtomicU64,
+    pub stop: AtomicBool,
+}
+
+/// Cache-block layout: `m` blocks of `base` or `base + 1` particles.
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    m: usize,
+    base: usize,
+    rem: usize,
+}
+
+impl Layout {
+    fn new(n: usize, target: usize) -> Self {
+        let m = (n as f64 / target.max(2) as f64).round().max(1.0) as usize;
+        Layout { m, base: n / m, rem: n % m }
+    }
+    fn start(&self, b: usize) -> usize {
+        b * self.base + b.min(self.rem)
+    }
+    fn len(&self, b: usize) -> usize {
+        self.base + (b < self.rem) as usize
+    }
+}
+
+/// Splits every array of `gas` into the blocks of `lay`.
+fn views<'a>(gas: &'a mut Gas, lay: &Layout) -> Vec<BlockView<'a>> {
+    fn split<'a>(mut a: &'a mut [f64], lay: &Layout) -> Vec<&'a mut [f64]> {
+        if a.is_empty() {
+            return (0..lay.m).map(|_| <&mut [f64]>::default()).collect();
+        }
+        let mut out = Vec::with_capacity(lay.m);
+        for b in 0..lay.m {
+            let (head, tail) = a.split_at_mut(lay.len(b));
+            out.push(head);
+            a = tail;
+        }
+        out
+    }
+    let Gas { v, s, x, p, t } = gas;
+    let it3 = |arr: &'a mut [Vec<f64>; 3]| {
+        let [a, b, c] = arr;
+        (split(a, lay).into_iter(), split(b, lay).into_iter(), split(c, lay).into_iter())
+    };
+    let (mut v0, mut v1, mut v2) = it3(v);
+    let (mut s0, mut s1, mut s2) = it3(s);
+    let (mut x0, mut x1, mut x2) = it3(x);
+    let (mut p0, mut p1, mut p2) = it3(p);
+    let mut tt = split(t, lay).into_iter();
+    (0..lay.m)
+        .map(|_| BlockView {
+            v: [v0.next().unwrap(), v1.next().unwrap(), v2.next().unwrap()],
+            s: [s0.next().unwrap(), s1.next().unwrap(), s2.next().unwrap()],
+            x: [x0.next().unwrap(), x1.next().unwrap(), x2.next().unwrap()],
+            p: [p0.next().unwrap(), p1.next().unwrap(), p2.next().unwrap()],
+            t: tt.next().unwrap(),
+        })
+        .collect()
+}
+
+/// Per-step instructions for every block.
+#[derive(Clone, Copy, Debug)]
+struct StepPlan {
+    step: u64,
+    dt: f64,
+    /// Applied first: `v <- lambda (v - shift)`, `s <- lambda s`.
+    lambda: f64,
+    shift: [f64; 3],
+    /// Standard deviation of one half-kick per component (0 in the HCS).
+    kick_sd: f64,
+    /// Restart the displacements (window start).
+    reset_tracks: bool,
+    /// This step closes an MSD segment; `with_prev`: a previous segment exists.
+    segment_end: bool,
+    with_prev: bool,
+}
+
+/// What one block reports for a step.
+#[derive(Clone, Debug, Default)]
+struct BlockReport {
+    moments: BlockMoments,
+    coll: CollisionStats,
+    kick: [f64; 3],
+    /// `sum |x|^2` at the end of the step, and over a closed segment `sum |d|^2` and
+    /// `sum (|d|^2 + 2 d . p)`.
+    x2: f64,
+    seg_d2: f64,
+    seg_q: f64,
+}
+
+fn kick(v: &mut [&mut [f64]; 3], sd: f64, rng: &mut Rng, acc: &mut [f64; 3]) {
+    for k in 0..3 {
+        for x in v[k].iter_mut() {
+            let z: f64 = rng.sample(StandardNormal);
+            let dv = sd * z;
+            *x += dv;
+            acc[k] += dv;
+        }
+    }
+}
+
+/// One block's whole step: gather (when there are several blocks), transform, measure,
+/// half-kick, collide, flush displacements, half-kick, close the MSD segment.
+fn block_step<const SPIN: bool, const TRACK: bool>(
+    cfg: &DsmcConfig,
+    replica: u64,
+    b: usize,
+    view: &mut BlockView<'_>,
+    src: Option<(&Gas, &Layout, &[usize])>,
+    plan: &StepPlan,
+) -> BlockReport {
+    if let Some((a, lay, offsets)) = src {
+        gather(a, lay, offsets, b, view);
+    }
+    let mut rep = BlockReport::default();
+    let (lambda, sh) = (plan.lambda, plan.shift);
+    for k in 0..3 {
+        for x in view.v[k].iter_mut() {
+            *x = lambda * (*x - sh[k]);
+        }
+        if SPIN && lambda != 1.0 {
+            for x in view.s[k].iter_mut() {
+                *x *= lambda;
+            }
+        }
+    }
+    if TRACK && plan.reset_tracks {
+        for k in 0..3 {
+            view.x[k].fill(0.0);
+            view.p[k].fill(0.0);
+        }
+    }
+    rep.moments = block_moments(view);
+    let mut noise = if plan.kick_sd > 0.0 {
+        let mut rng = stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64);
+        kick(&mut view.v, plan.kick_sd, &mut rng, &mut rep.kick);
+        Some(rng)
+    } else {
+        None
+    };
+    let mut rng = stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64);
+    rep.coll = collide_block::<SPIN, TRACK>(&cfg.material, view, plan.dt, CHECKPOINTS, &mut rng);
+    if TRACK {
+        flush_displacements(view, plan.dt);
+    }
+    if let Some(rng) = noise.as_mut() {
+        kick(&mut view.v, plan.kick_sd, rng, &mut rep.kick);
+    }
+    if TRACK {
+        for i in 0..view.len() {
+            let d = [view.x[0][i], view.x[1][i], view.x[2][i]];
+            let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            rep.x2 += d2;
+            if plan.segment_end {
+                rep.seg_d2 += d2;
+                if plan.with_prev {
+                    let dp = d[0] * view.p[0][i] + d[1] * view.p[1][i] + d[2] * view.p[2][i];
+                    rep.seg_q += d2 + 2.0 * dp;
+                }
+                for k in 0..3 {
+                    view.p[k][i] = d[k];
+                    view.x[k][i] = 0.0;
+                }
+            }
+        }
+    }
+    rep
+}
+
+/// Fills block `b` of the new layout: chunk `j` comes from block `(b + offsets[j]) mod m` of the
+/// old one; the extra particle of a long block stays where it is.
+fn gather(a: &Gas, lay: &Layout, offsets: &[usize], b: usize, view: &mut BlockView<'_>) {
+    let k = offsets.len();
+    let copy = |dst: &mut [f64], srcv: &[f64]| {
+        if dst.is_empty() {
+            return;
+        }
+        for (j, &o) in offsets.iter().enumerate() {
+            let (lo, hi) = (j * lay.base / k, (j + 1) * lay.base / k);
+            let sb = (b + o) % lay.m;
+            let s0 = lay.start(sb);
+            dst[lo..hi].copy_from_slice(&srcv[s0 + lo..s0 + hi]);
+        }
+        if dst.len() > lay.base {
+            dst[lay.base] = srcv[lay.start(b) + lay.base];
+        }
+    };
+    for c in 0..3 {
+        copy(view.v[c], &a.v[c]);
+        copy(view.s[c], &a.s[c]);
+        copy(view.x[c], &a.x[c]);
+        copy(view.p[c], &a.p[c]);
+    }
+    copy(view.t, &a.t);
+}
+
+/// Clock checkpoints per step (even: Simpson's rule).
+const CHECKPOINTS: usize = 8;
+
+/// Initial state: Maxwellian velocities centred exactly and scaled to `T = 1`; Maxwellian
+/// spins scaled to `R = r0` (separate streams, so carrying spins never changes the velocities).
+pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
+    let n = cfg.particles;
+    let mut gas = Gas::new(n, cfg.spin, cfg.track);
+    let mut rng = stream(cfg.seed, replica, Purpose::InitVelocity, 0, 0);
+    for k in 0..3 {
+        for x in gas.v[k].iter_mut() {
+            *x = rng.sample(StandardNormal);
+        }
+    }
+    for k in 0..3 {
+        let mean = crate::observe::Sum::of(gas.v[k].iter().copied()) / n as f64;
+        gas.v[k].iter_mut().for_each(|x| *x -= mean);
+    }
+    let v2 = crate::observe::Sum::of((0..3).flat_map(|k| gas.v[k].iter().map(|x| x * x)));
+    let f = (3.0 * n as f64 / v2).sqrt();
+    gas.v.iter_mut().for_each(|a| a.iter_mut().for_each(|x| *x *= f));
+    if cfg.spin {
+        let mut rng = stream(cfg.seed, replica, Purpose::InitSpin, 0, 0);
+        for k in 0..3 {
+            for x in gas.s[k].iter_mut() {
+                *x = rng.sample(StandardNormal);
+            }
+        }
+        // R = q <s^2>/3 = r0
+        let s2 = crate::observe::Sum::of((0..3).flat_map(|k| gas.s[k].iter().map(|x| x * x)));
+        let f = if s2 > 0.0 { (3.0 * n as f64 * cfg.r0 / (cfg.material.q * s2)).sqrt() } else { 0.0 };
+        gas.s.iter_mut().for_each(|a| a.iter_mut().for_each(|x| *x *= f));
+    }
+    gas
+}
+
+/// Runs one replica from its initial state.
+pub fn run_replica(cfg: &DsmcConfig, replica: u64, ctl: &Control) -> Result<ReplicaRecord, RunError> {
+    let gas = initial_gas(cfg, replica);
+    match (cfg.spin, cfg.track) {
+        (true, true) => run::<true, true>(cfg, replica, gas, ctl),
+        (true, false) => run::<true, false>(cfg, replica, gas, ctl),
+        (false, true) => run::<false, true>(cfg, replica, gas, ctl),
+        (false, false) => run::<false, false>(cfg, replica, gas, ctl),
+    }
+}
+
+fn simpson(ys: &[f64], h: f64) -> f64 {
+    let n = ys.len() - 1;
+    let mut s = ys[0] + ys[n];
+    for (i, y) in ys.iter().enumerate().take(n).skip(1) {
+        s += if i % 2 == 1 { 4.0 * y } else { 2.0 * y };
+    }
+    s * h / 3.0
+}
+
+/// Batch accumulator.
+#[derive(Default)]
+struct BatchAcc {
+    steps: usize,
+    tau: f64,
+    t: f64,
+    a20: f64,
+    rot: [f64; 4],
+    ln_t_loss: f64,
+    x2_by_lag: Vec<(f64, f64)>,
+}
+
+fn run<const SPIN: bool, const TRACK: bool>(
+    cfg: &DsmcConfig,
+    replica: u64,
+    mut a: Gas,
+    ctl: &Control,
+) -> Result<ReplicaRecord, RunError> {
+    let n = cfg.particles;
+    let nf = n as f64;
+    let lay = Layout::new(n, cfg.block_size);
+    let mut bbuf = if lay.m > 1 { Gas::new(n, SPIN, TRACK) } else { Gas::default() };
+    let chunks = cfg.chunks.clamp(1, lay.base.max(1));
+    let steps_per_batch = ((cfg.batch / cfg.dtau).round() as usize).max(1);
+    let sqrt_pi = std::f64::consts::PI.sqrt();
+    let q = cfg.material.q;
+    let kick_var_rate = match cfg.drive {
+        Drive::Cooling => 0.0,
+        Drive::WhiteNoise { chi2 } => chi2,
+    };
+    let mut rec = ReplicaRecord::default();
+    let mut c = Counters::default();
+    let (mut tau, mut ln_v, mut t_int) = (0.0f64, 0.0f64, 1.0f64);
+    let mut lambda = 1.0;
+    let mut shift = [0.0; 3];
+    let mut in_window = false;
+    let mut window_start_coll = 0u64;
+    let mut batch = BatchAcc::default();
+    let mut batch_index = 0usize;
+    let mut lag_sum: Vec<(f64, f64)> = vec![(0.0, 0.0); steps_per_batch];
+    let mut lag_batches = 0usize;
+    let mut step: u64 = 0;
+    loop {
+        if ctl.stop.load(Ordering::Relaxed) {
+            rec.incomplete = Some("interrupted".into());
+            break;
+        }
+        let coll_pp = 2.0 * c.collisions as f64 / nf;
+        let reset_tracks = !in_window && coll_pp >= cfg.transient;
+        if reset_tracks {
+            in_window = true;
+            window_start_coll = c.collisions;
+            c.transient_collisions_pp = coll_pp;
+            c.transient_tau = tau;
+        }
+        let dt = cfg.dtau * sqrt_pi / (4.0 * t_int.sqrt());
+        let segment_end = in_window && batch.steps + 1 == steps_per_batch;
+        let plan = StepPlan {
+            step,
+            dt,
+            lambda,
+            shift,
+            kick_sd: (0.5 * kick_var_rate * dt).sqrt(),
+            reset_tracks,
+            segment_end,
+            with_prev: batch_index > 0,
+        };
+        let offsets: Vec<usize> = if lay.m > 1 {
+            let mut r = stream(cfg.seed, replica, Purpose::Mixing, step, 0);
+            (0..chunks).map(|_| ((r.next_u64() as u128 * lay.m as u128) >> 64) as usize).collect()
+        } else {
+            Vec::new()
+        };
+        let reports: Vec<BlockReport> = if lay.m > 1 {
+            let src = (&a, &lay, offsets.as_slice());
+            views(&mut bbuf, &lay)
+                .into_par_iter()
+                .enumerate()
+                .map(|(b, mut view)| block_step::<SPIN, TRACK>(cfg, replica, b, &mut view, Some(src), &plan))
+                .collect()
+        } else {
+            let mut vs = views(&mut a, &lay);
+            vec![block_step::<SPIN, TRACK>(cfg, replica, 0, &mut vs[0], None, &plan)]
+        };
+        if lay.m > 1 {
+            std::mem::swap(&mut a, &mut bbuf);
+        }
+        // --- combine, in block order (deterministic whatever the thread count)
+        let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
+        let snap: Snapshot = m.snapshot(q, SPIN);
+        let mut s2_at = vec![0.0; CHECKPOINTS + 1];
+        let mut kick_sum = [0.0; 3];
+        let (mut x2, mut seg_q) = (0.0, 0.0);
+        for r in &reports {
+            c.candidates += r.coll.candidates;
+            c.collisions += r.coll.collisions;
+            c.majorant_violations += r.coll.violations;
+            for (acc, x) in s2_at.iter_mut().zip(&r.coll.s2_at) {
+                *acc += x;
+            }
+            for k in 0..3 {
+                kick_sum[k] += r.kick[k];
+            }
+            x2 += r.x2;
+            seg_q += r.seg_q;
+        }
+        ctl.collisions.fetch_add(reports.iter().map(|r| r.coll.collisions).sum(), Ordering::Relaxed);
+        let t_start = snap.t;
+        let s_start = s2_at[0];
+        let s_end = s2_at[CHECKPOINTS];
+        if !(t_start.is_finite() && s_end.is_finite()) {
+            return Err(RunError::NonFinite { replica, step, quantity: "translational temperature" });
+        }
+        if let Some(rot) = snap.rot {
+            if !rot.r_temp.is_finite() {
+                return Err(RunError::NonFinite { replica, step, quantity: "rotational temperature" });
+            }
+        }
+        let sq: Vec<f64> = s2_at.iter().map(|s| (s / (3.0 * nf)).sqrt()).collect();
+        let dtau = 4.0 / sqrt_pi * simpson(&sq, dt / CHECKPOINTS as f64);
+        let ln_t_phys = 2.0 * ln_v + t_start.ln();
+        let point = SeriesPoint {
+            tau,
+            collisions_pp: coll_pp,
+            log10_t: ln_t_phys / std::f64::consts::LN_10,
+            log10_r_temp: snap.rot.map(|r| (2.0 * ln_v + r.r_temp.ln()) / std::f64::consts::LN_10),
+            r: snap.rot.map(|r| r.r),
+            a20: snap.a20,
+            a02: snap.rot.map(|r| r.a02),
+            a11: snap.rot.map(|r| r.a11),
+            bbar: snap.rot.map(|r| r.bbar),
+        };
+        if step as usize % cfg.series_every.max(1) == 0 {
+            rec.series.push(point);
+        }
+        if in_window {
+            batch.steps += 1;
+            batch.tau += dtau;
+            batch.t += ln_t_phys.exp();
+            batch.a20 += snap.a20;
+            if let Some(r) = snap.rot {
+                for (acc, x) in batch.rot.iter_mut().zip([r.r, r.a02, r.a11, r.bbar]) {
+                    *acc += x;
+                }
+            }
+            batch.ln_t_loss += (s_end / s_start).ln();
+            if TRACK {
+                batch.x2_by_lag.push((batch.tau, x2 / nf * 8.0 / std::f64::consts::PI));
+            }
+            if batch.steps == steps_per_batch {
+                let k = batch.steps as f64;
+                let rot = SPIN.then(|| batch.rot.map(|x| x / k));
+                let d = (TRACK && batch_index > 0)
+                    .then(|| 2.0 / 9.0 * (seg_q / nf) * (8.0 / std::f64::consts::PI) / batch.tau);
+                rec.batches.push(Batch {
+                    tau_len: batch.tau,
+                    t: batch.t / k,
+                    a20: batch.a20 / k,
+                    r: rot.map(|x| x[0]),
+                    a02: rot.map(|x| x[1]),
+                    a11: rot.map(|x| x[2]),
+                    bbar: rot.map(|x| x[3]),
+                    zeta_star: -0.75 * batch.ln_t_loss / batch.tau,
+                    d_over_de: d,
+                });
+                if TRACK {
+                    for (acc, x) in lag_sum.iter_mut().zip(&batch.x2_by_lag) {
+                        acc.0 += x.0;
+                        acc.1 += x.1;
+                    }
+                    lag_batches += 1;
+                }
+                batch = BatchAcc::default();
+                batch_index += 1;
+                let window_pp = 2.0 * (c.collisions - window_start_coll) as f64 / nf;
+                if window_pp >= cfg.window {
+                    c.window_collisions_pp = window_pp;
+                    break;
+                }
+            }
+        }
+        // --- the next step's transform
+        let total_v = [m.v[0] + kick_sum[0], m.v[1] + kick_sum[1], m.v[2] + kick_sum[2]];
+        // momentum is conserved by collisions: the mean after the step is the mean before it
+        // plus the kicks, all of which are removed (pitfall 2; noise: the mean kick is removed)
+        shift = [total_v[0] / nf, total_v[1] / nf, total_v[2] / nf];
+        let t_end = s_end / (3.0 * nf);
+        match cfg.drive {
+            Drive::Cooling => {
+                lambda = if t_end > 0.0 { 1.0 / t_end.sqrt() } else { 1.0 };
+                ln_v -= lambda.ln();
+                t_int = 1.0;
+            }
+            Drive::WhiteNoise { .. } => {
+                lambda = 1.0;
+                t_int = (s_end / (3.0 * nf)).max(f64::MIN_POSITIVE);
+            }
+        }
+        tau += dtau;
+        step += 1;
+        c.steps = step;
+    }
+    if lag_batches > 0 {
+        rec.msd_lag = lag_sum.iter().map(|(t, x)| (t / lag_batches as f64, x / lag_batches as f64)).collect();
+    }
+    c.window_tau = rec.batches.iter().map(|b| b.tau_len).sum();
+    if c.window_collisions_pp == 0.0 {
+        c.window_collisions_pp = 2.0 * (c.collisions - window_start_coll) as f64 / nf;
+    }
+    rec.counters = c;
+    Ok(rec)
+}

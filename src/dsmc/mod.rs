@@ -1,0 +1,16 @@
+//! Spatially homogeneous DSMC: cache blocks running the exact Kac process, mixed every step.
+
+mod block;
+mod engine;
+
+pub use block::{collide_block, BlockView, CollisionStats};
+pub use engine::{initial_gas, run_replica, Control, Drive, DsmcConfig, RunError};
+
+use crate::observe::ReplicaRecord;
+use rayon::prelude::*;
+
+/// Runs `replicas` independent replicas in parallel (replica `k` has its own random streams,
+/// so the records do not depend on how many threads run them).
+pub fn run_replicas(cfg: &DsmcConfig, replicas: usize, ctl: &Control) -> Result<Vec<ReplicaRecord>, RunError> {
+    (0..replicas as u64).into_par_iter().map(|k| run_replica(cfg, k, ctl)).collect()
+}

@@ -1,0 +1,42 @@
+//! Particle state as struct-of-arrays, holding only the arrays the scene needs.
+
+/// Velocities (always), spins in velocity units `s = (sigma/2) w` (only for rough spheres) and
+/// tracer displacement data (only when diffusion is measured). Lengths are all `n` or 0.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Gas {
+    pub v: [Vec<f64>; 3],
+    pub s: [Vec<f64>; 3],
+    /// Displacement since the start of the current MSD segment.
+    pub x: [Vec<f64>; 3],
+    /// Displacement over the previous MSD segment.
+    pub p: [Vec<f64>; 3],
+    /// Time (within the current step) up to which `x` has been advanced.
+    pub t: Vec<f64>,
+}
+
+impl Gas {
+    pub fn new(n: usize, spin: bool, track: bool) -> Self {
+        let arr = |on: bool| -> [Vec<f64>; 3] {
+            let len = if on { n } else { 0 };
+            [vec![0.0; len], vec![0.0; len], vec![0.0; len]]
+        };
+        Gas { v: arr(true), s: arr(spin), x: arr(track), p: arr(track), t: vec![0.0; if track { n } else { 0 }] }
+    }
+    pub fn len(&self) -> usize {
+        self.v[0].len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    pub fn has_spin(&self) -> bool {
+        !self.s[0].is_empty()
+    }
+    pub fn is_tracked(&self) -> bool {
+        !self.t.is_empty()
+    }
+    /// Bytes of particle data held (what the memory figures of validation/README.md count).
+    pub fn bytes(&self) -> usize {
+        let arrays = 3 + 3 * (self.has_spin() as usize) + 7 * (self.is_tracked() as usize);
+        arrays * self.len() * std::mem::size_of::<f64>()
+    }
+}

@@ -1,0 +1,1 @@
+//! Event-driven molecular dynamics of the same rough spheres (being written).

@@ -1,0 +1,37 @@
+//! Physics with no I/O: the material of the spheres, the rough-sphere collision rule and the
+//! hard-sphere collision kernel shared by the DSMC and the MD engines.
+
+mod collision;
+mod kernel;
+
+pub use collision::{collide_rough, collide_smooth, energy_loss, Material, MaterialError};
+pub use kernel::{sample_contact_direction, unit_orthonormal_pair};
+
+/// Three-vector helpers on plain arrays (no allocation, inlined in the hot loop).
+pub mod vec3 {
+    pub type V3 = [f64; 3];
+    #[inline(always)]
+    pub fn dot(a: V3, b: V3) -> f64 {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+    #[inline(always)]
+    pub fn cross(a: V3, b: V3) -> V3 {
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    }
+    #[inline(always)]
+    pub fn sub(a: V3, b: V3) -> V3 {
+        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    }
+    #[inline(always)]
+    pub fn add(a: V3, b: V3) -> V3 {
+        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    }
+    #[inline(always)]
+    pub fn scale(s: f64, a: V3) -> V3 {
+        [s * a[0], s * a[1], s * a[2]]
+    }
+    #[inline(always)]
+    pub fn norm2(a: V3) -> f64 {
+        dot(a, a)
+    }
+}

@@ -1,0 +1,10 @@
+//! Observers: they read the particle state and never change it; estimators turn replica
+//! records into means with standard errors.
+
+mod moments;
+mod record;
+mod sum;
+
+pub use moments::{BlockMoments, MomentSums, Rotational, Snapshot};
+pub use record::{Batch, Counters, ReplicaRecord, SeriesPoint};
+pub use sum::Sum;

@@ -1,0 +1,65 @@
+//! What one replica (a DSMC replica or an MD run) hands to the estimators: its time series,
+//! its batch values over the measurement window, and its counters.
+
+use serde::{Deserialize, Serialize};
+
+/// One sample of the state (taken at a step boundary).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SeriesPoint {
+    /// Rescaled time (mean collisions per particle of a Maxwellian gas at the same `T`).
+    pub tau: f64,
+    /// Collisions per particle actually performed so far.
+    pub collisions_pp: f64,
+    /// `log10 (T / T0)`: logarithms, because `T` falls by hundreds of decades at `eps -> 0`.
+    pub log10_t: f64,
+    pub log10_r_temp: Option<f64>,
+    pub r: Option<f64>,
+    pub a20: f64,
+    pub a02: Option<f64>,
+    pub a11: Option<f64>,
+    pub bbar: Option<f64>,
+}
+
+/// Averages over one batch of the measurement window (a batch spans about 10 collisions per
+/// particle, so that batch means are nearly independent: pitfall 7).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Batch {
+    pub tau_len: f64,
+    /// Mean of `T / T0` over the batch (thermostat) — in the HCS it has no steady value.
+    pub t: f64,
+    pub a20: f64,
+    pub r: Option<f64>,
+    pub a02: Option<f64>,
+    pub a11: Option<f64>,
+    pub bbar: Option<f64>,
+    /// `-(3/4) d ln T / d tau` over the collision phases of the batch.
+    pub zeta_star: f64,
+    /// `(2/9) [<dX~^2> + 2 <dX~ . dX~_prev>] / dtau` over this batch's segment (absent for the
+    /// first batch, which has no previous segment).
+    pub d_over_de: Option<f64>,
+}
+
+/// Counters of one replica.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    pub steps: u64,
+    pub candidates: u64,
+    pub collisions: u64,
+    pub majorant_violations: u64,
+    pub transient_collisions_pp: f64,
+    pub window_collisions_pp: f64,
+    pub transient_tau: f64,
+    pub window_tau: f64,
+}
+
+/// Everything one replica measured.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReplicaRecord {
+    pub series: Vec<SeriesPoint>,
+    pub batches: Vec<Batch>,
+    /// Mean `<X~^2>` against the lag in `tau` inside a segment, averaged over the window.
+    pub msd_lag: Vec<(f64, f64)>,
+    pub counters: Counters,
+    /// Why the replica stopped early, if it did (interrupt, non-finite value, ...).
+    pub incomplete: Option<String>,
+}

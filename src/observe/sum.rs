@@ -1,0 +1,28 @@
+//! Compensated (Neumaier) summation, so that sums over 1e7 particles keep full precision.
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Sum {
+    hi: f64,
+    lo: f64,
+}
+
+impl Sum {
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        let t = self.hi + x;
+        if self.hi.abs() >= x.abs() {
+            self.lo += (self.hi - t) + x;
+        } else {
+            self.lo += (x - t) + self.hi;
+        }
+        self.hi = t;
+    }
+    pub fn value(&self) -> f64 {
+        self.hi + self.lo
+    }
+    pub fn of(xs: impl IntoIterator<Item = f64>) -> f64 {
+        let mut s = Sum::default();
+        xs.into_iter().for_each(|x| s.add(x));
+        s.value()
+    }
+}

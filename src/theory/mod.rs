@@ -1,0 +1,1 @@
+//! Closed-form and Sonine-approximation theory (being written).
