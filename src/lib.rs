@@ -3,10 +3,14 @@
 //! Data flows one way: [`scene::Scene`] -> particle state -> stepping (DSMC or MD) ->
 //! observers -> [`report`]. The stepping code knows nothing about files.
 
-pub mod model;
-pub mod theory;
+pub mod cli;
 pub mod dsmc;
 pub mod gas;
-pub mod observe;
-pub mod rng;
 pub mod md;
+pub mod model;
+pub mod observe;
+pub mod report;
+pub mod rng;
+pub mod run;
+pub mod scene;
+pub mod theory;

@@ -23,8 +23,8 @@
 use crate::model::{collide_rough, collide_smooth, sample_contact_direction, Material};
 use crate::observe::BlockMoments;
 use crate::rng::Rng;
-use rand::Rng as _;
-use rand_distr::{Distribution, Exp1};
+use rand::{Rng as _, RngExt};
+use rand_distr::StandardNormal;
 
 /// Mutable views of one block's particles (spin and tracking slices are empty when off).
 pub struct BlockView<'a> {
@@ -59,9 +59,33 @@ fn uniform(rng: &mut Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// Uniform on (0, 1] (never 0, so that its logarithm is finite).
 #[inline(always)]
-fn below(rng: &mut Rng, n: usize) -> usize {
-    ((rng.next_u64() as u128 * n as u128) >> 64) as usize
+fn open_uniform(rng: &mut Rng) -> f64 {
+    ((rng.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// Exactly uniform index below `n < 2^32` from 32 random bits (Lemire 2019).
+#[inline(always)]
+fn below32(bits: u32, n: u32, rng: &mut Rng) -> usize {
+    let mut m = bits as u64 * n as u64;
+    if (m as u32) < n {
+        let threshold = n.wrapping_neg() % n;
+        while (m as u32) < threshold {
+            m = (rng.next_u64() >> 32) * n as u64;
+        }
+    }
+    (m >> 32) as usize
+}
+
+/// A uniform unordered pair of distinct indices below `g`, from one 64-bit draw.
+#[inline(always)]
+fn pair(rng: &mut Rng, g: usize) -> (usize, usize) {
+    let r = rng.next_u64();
+    let i = below32((r >> 32) as u32, g as u32, rng);
+    let mut j = below32(r as u32, g as u32 - 1, rng);
+    j += (j >= i) as usize;
+    (i, j)
 }
 
 /// Runs the collisions of one block over internal time `dt`. `checkpoints + 1` values of the
@@ -69,59 +93,60 @@ fn below(rng: &mut Rng, n: usize) -> usize {
 pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     mat: &Material,
     b: &mut BlockView<'_>,
+    start: BlockStart,
     dt: f64,
     checkpoints: usize,
     rng: &mut Rng,
 ) -> CollisionStats {
     let g = b.len();
+    assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
     let [vx, vy, vz] = &mut b.v;
     let (vx, vy, vz) = (&mut **vx, &mut **vy, &mut **vz);
     let mut st = CollisionStats { s2_at: Vec::with_capacity(checkpoints + 1), ..Default::default() };
-    let mut s2 = 0.0;
-    let mut mean = [0.0; 3];
-    for i in 0..g {
-        s2 += vx[i] * vx[i] + vy[i] * vy[i] + vz[i] * vz[i];
-        mean[0] += vx[i];
-        mean[1] += vy[i];
-        mean[2] += vz[i];
-    }
+    let mut s2 = start.s2;
     if g < 2 {
         st.s2_at.resize(checkpoints + 1, s2);
         return st;
     }
-    let inv_g = 1.0 / g as f64;
-    let mean = [mean[0] * inv_g, mean[1] * inv_g, mean[2] * inv_g];
-    let dev2 = |x: f64, y: f64, z: f64| (x - mean[0]).powi(2) + (y - mean[1]).powi(2) + (z - mean[2]).powi(2);
-    let mut smax2 = 0.0f64;
-    for i in 0..g {
-        smax2 = smax2.max(dev2(vx[i], vy[i], vz[i]));
-    }
-    // Majorant of |v_ij| and of the candidate rate; 1e-300 keeps a gas at rest finite.
-    let mut gmax = 2.0 * smax2.sqrt() + 1e-300;
+    // |v_i - v_j| <= |v_i| + |v_j| <= 2 max |v|: a majorant of every candidate (the mean
+    // velocity is removed every step, so centring on 0 costs nothing in acceptance).
+    let mut vmax2 = start.vmax2;
+    let mut gmax = 2.0 * vmax2.sqrt() + 1e-300;
     let mut rate = 0.5 * g as f64 * gmax;
     let h = dt / checkpoints as f64;
     let mut next_ck = 0usize;
     let mut t = 0.0;
+    // Candidates form a Poisson process of rate `rate`; the state, and so the rate, only
+    // changes at accepted ones. The time from one accepted candidate to the next, after K
+    // candidates, is a sum of K exponentials, -ln(U_1 ... U_K): one logarithm per collision.
+    let mut prod = 1.0f64;
+    let mut logs = 0.0f64;
     loop {
-        let w: f64 = Exp1.sample(rng);
-        t += w / rate;
-        if t >= dt {
-            break;
-        }
         st.candidates += 1;
-        let i = below(rng, g);
-        let mut j = below(rng, g - 1);
-        j += (j >= i) as usize;
-        let v1 = [vx[i], vy[i], vz[i]];
-        let v2 = [vx[j], vy[j], vz[j]];
+        prod *= open_uniform(rng);
+        let (i, j) = pair(rng, g);
+        // SAFETY: `pair` returns indices below `g`, the common length of every array here.
+        let (v1, v2) = unsafe {
+            (
+                [*vx.get_unchecked(i), *vy.get_unchecked(i), *vz.get_unchecked(i)],
+                [*vx.get_unchecked(j), *vy.get_unchecked(j), *vz.get_unchecked(j)],
+            )
+        };
         let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
         let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
         let u = uniform(rng) * gmax;
         if u * u >= gg {
+            if prod < 1e-250 {
+                logs -= prod.ln();
+                prod = 1.0;
+            }
             continue;
         }
-        if gg > gmax * gmax {
-            st.violations += 1;
+        t += (logs - prod.ln()) / rate;
+        prod = 1.0;
+        logs = 0.0;
+        if t >= dt {
+            break;
         }
         while next_ck <= checkpoints && (next_ck as f64) * h <= t {
             st.s2_at.push(s2);
@@ -172,10 +197,10 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
         vy[i] = c[1];
         vz[i] = c[2];
         s2 += (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) + (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) - gg_sum(v1, v2);
-        let m2 = dev2(a[0], a[1], a[2]).max(dev2(c[0], c[1], c[2]));
-        if m2 > smax2 {
-            smax2 = m2;
-            gmax = 2.0 * smax2.sqrt();
+        let m2 = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).max(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        if m2 > vmax2 {
+            vmax2 = m2;
+            gmax = 2.0 * vmax2.sqrt();
             rate = 0.5 * g as f64 * gmax;
         }
     }
@@ -186,6 +211,66 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
 #[inline(always)]
 fn gg_sum(a: [f64; 3], b: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) + (b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+}
+
+/// The block's `sum v^2` and `max v^2` when its collisions start.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BlockStart {
+    pub s2: f64,
+    pub vmax2: f64,
+}
+
+/// What the opening pass of a step reports.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Prepared {
+    /// Moments of the state after the transform and before the kick.
+    pub moments: BlockMoments,
+    pub kick: [f64; 3],
+    pub start: BlockStart,
+}
+
+/// The opening pass of a step, fused into one sweep of the block: the transform
+/// `v <- lambda (v - shift)`, `s <- lambda s`; the moments; the (half-)kick of standard deviation
+/// `kick.0` per component; and the majorant data for the collisions.
+pub fn prepare_block<const SPIN: bool>(
+    b: &mut BlockView<'_>,
+    lambda: f64,
+    shift: [f64; 3],
+    kick: Option<(f64, &mut Rng)>,
+) -> Prepared {
+    let mut p = Prepared::default();
+    let mut kick = kick;
+    for i in 0..b.len() {
+        let mut v = [0.0; 3];
+        for k in 0..3 {
+            v[k] = lambda * (b.v[k][i] - shift[k]);
+        }
+        if SPIN {
+            let mut s = [0.0; 3];
+            for k in 0..3 {
+                s[k] = lambda * b.s[k][i];
+                b.s[k][i] = s[k];
+            }
+            p.moments.add_vs(v, s);
+        } else {
+            p.moments.add_v(v);
+        }
+        if let Some((sd, rng)) = kick.as_mut() {
+            for k in 0..3 {
+                let z: f64 = rng.sample(StandardNormal);
+                let dv = *sd * z;
+                v[k] += dv;
+                p.kick[k] += dv;
+            }
+        }
+        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        p.start.s2 += v2;
+        p.start.vmax2 = p.start.vmax2.max(v2);
+        for k in 0..3 {
+            b.v[k][i] = v[k];
+        }
+    }
+    p
 }
 
 /// Advances every tracked displacement to the end of the step (`t = dt`) and restarts the
@@ -200,7 +285,3 @@ pub fn flush_displacements(b: &mut BlockView<'_>, dt: f64) {
     }
 }
 
-/// Moments of the block (spins included when present).
-pub fn block_moments(b: &BlockView<'_>) -> BlockMoments {
-    BlockMoments::of_arrays([&*b.v[0], &*b.v[1], &*b.v[2]], [&*b.s[0], &*b.s[1], &*b.s[2]])
-}

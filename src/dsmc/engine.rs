@@ -5,7 +5,7 @@
 //! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
 //! displacement of PHYSICS.md is `X~ = X 2 sqrt(2/pi)` (because `v_T tau_c` is constant).
 
-use super::block::{block_moments, collide_block, flush_displacements, BlockView, CollisionStats};
+use super::block::{collide_block, flush_displacements, prepare_block, BlockView, CollisionStats};
 use crate::gas::Gas;
 use crate::model::Material;
 use crate::observe::{Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot};
@@ -14,6 +14,7 @@ use rand::{Rng as _, RngExt};
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// What drives the gas besides collisions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,7 +53,7 @@ pub struct DsmcConfig {
     pub series_every: usize,
 }
 
-/// A run that could not go on.
+/// Why a replica could not go on (recorded in its `incomplete` field).
 #[derive(Clone, Debug, PartialEq)]
 pub enum RunError {
     /// A non-finite value appeared in the state.
@@ -69,11 +70,12 @@ impl std::fmt::Display for RunError {
     }
 }
 
-/// Shared progress counter (collisions done, all replicas) and stop flag.
+/// Shared progress counter (collisions done, all replicas) and stop flag (set by a signal
+/// handler or a wall-time bound; replicas stop at their next step boundary).
 #[derive(Debug, Default)]
 pub struct Control {
     pub collisions: AtomicU64,
-    pub stop: AtomicBool,
+    pub stop: Arc<AtomicBool>,
 }
 
 /// Cache-block layout: `m` blocks of `base` or `base + 1` particles.
@@ -187,33 +189,18 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
         gather(a, lay, offsets, b, view);
     }
     let mut rep = BlockReport::default();
-    let (lambda, sh) = (plan.lambda, plan.shift);
-    for k in 0..3 {
-        for x in view.v[k].iter_mut() {
-            *x = lambda * (*x - sh[k]);
-        }
-        if SPIN && lambda != 1.0 {
-            for x in view.s[k].iter_mut() {
-                *x *= lambda;
-            }
-        }
-    }
     if TRACK && plan.reset_tracks {
         for k in 0..3 {
             view.x[k].fill(0.0);
             view.p[k].fill(0.0);
         }
     }
-    rep.moments = block_moments(view);
-    let mut noise = if plan.kick_sd > 0.0 {
-        let mut rng = stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64);
-        kick(&mut view.v, plan.kick_sd, &mut rng, &mut rep.kick);
-        Some(rng)
-    } else {
-        None
-    };
+    let mut noise = (plan.kick_sd > 0.0).then(|| stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64));
+    let prep = prepare_block::<SPIN>(view, plan.lambda, plan.shift, noise.as_mut().map(|r| (plan.kick_sd, r)));
+    rep.moments = prep.moments;
+    rep.kick = prep.kick;
     let mut rng = stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64);
-    rep.coll = collide_block::<SPIN, TRACK>(&cfg.material, view, plan.dt, CHECKPOINTS, &mut rng);
+    rep.coll = collide_block::<SPIN, TRACK>(&cfg.material, view, prep.start, plan.dt, CHECKPOINTS, &mut rng);
     if TRACK {
         flush_displacements(view, plan.dt);
     }
@@ -305,7 +292,7 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
 }
 
 /// Runs one replica from its initial state.
-pub fn run_replica(cfg: &DsmcConfig, replica: u64, ctl: &Control) -> Result<ReplicaRecord, RunError> {
+pub fn run_replica(cfg: &DsmcConfig, replica: u64, ctl: &Control) -> ReplicaRecord {
     let gas = initial_gas(cfg, replica);
     match (cfg.spin, cfg.track) {
         (true, true) => run::<true, true>(cfg, replica, gas, ctl),
@@ -341,7 +328,7 @@ fn run<const SPIN: bool, const TRACK: bool>(
     replica: u64,
     mut a: Gas,
     ctl: &Control,
-) -> Result<ReplicaRecord, RunError> {
+) -> ReplicaRecord {
     let n = cfg.particles;
     let nf = n as f64;
     let lay = Layout::new(n, cfg.block_size);
@@ -434,13 +421,21 @@ fn run<const SPIN: bool, const TRACK: bool>(
         let t_start = snap.t;
         let s_start = s2_at[0];
         let s_end = s2_at[CHECKPOINTS];
-        if !(t_start.is_finite() && s_end.is_finite()) {
-            return Err(RunError::NonFinite { replica, step, quantity: "translational temperature" });
-        }
-        if let Some(rot) = snap.rot {
-            if !rot.r_temp.is_finite() {
-                return Err(RunError::NonFinite { replica, step, quantity: "rotational temperature" });
-            }
+        // Non-finite guard: stop, keep what was measured, say where and what.
+        let bad = if !(t_start.is_finite() && t_start > 0.0) {
+            Some("translational temperature (velocities)")
+        } else if !s_end.is_finite() {
+            Some("translational energy after the collisions")
+        } else if snap.rot.is_some_and(|r| !r.r_temp.is_finite()) {
+            Some("rotational temperature (spins)")
+        } else if TRACK && !x2.is_finite() {
+            Some("tracer displacements")
+        } else {
+            None
+        };
+        if let Some(quantity) = bad {
+            rec.incomplete = Some(RunError::NonFinite { replica, step, quantity }.to_string());
+            break;
         }
         let sq: Vec<f64> = s2_at.iter().map(|s| (s / (3.0 * nf)).sqrt()).collect();
         let dtau = 4.0 / sqrt_pi * simpson(&sq, dt / CHECKPOINTS as f64);
@@ -534,5 +529,5 @@ fn run<const SPIN: bool, const TRACK: bool>(
         c.window_collisions_pp = 2.0 * (c.collisions - window_start_coll) as f64 / nf;
     }
     rec.counters = c;
-    Ok(rec)
+    rec
 }

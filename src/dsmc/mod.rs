@@ -11,6 +11,6 @@ use rayon::prelude::*;
 
 /// Runs `replicas` independent replicas in parallel (replica `k` has its own random streams,
 /// so the records do not depend on how many threads run them).
-pub fn run_replicas(cfg: &DsmcConfig, replicas: usize, ctl: &Control) -> Result<Vec<ReplicaRecord>, RunError> {
+pub fn run_replicas(cfg: &DsmcConfig, replicas: usize, ctl: &Control) -> Vec<ReplicaRecord> {
     (0..replicas as u64).into_par_iter().map(|k| run_replica(cfg, k, ctl)).collect()
 }

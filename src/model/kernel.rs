@@ -19,22 +19,30 @@ pub fn unit_orthonormal_pair(n: V3) -> (V3, V3) {
 
 /// Contact direction for a pair with relative velocity `v12` of length `g > 0`.
 ///
-/// With `theta` the angle between `-e` and `v12`, the density `|cos theta|` on the hemisphere
-/// makes `cos^2 theta` uniform on `[0, 1)`, so `cos theta = sqrt(U)`; the azimuth is uniform.
-/// The returned `e` always satisfies `v12 . e <= 0` (pitfall 8: the tangential rule is odd in `e`).
+/// Cosine-weighted hemisphere sampling without trigonometry: if `u` is uniform on the unit
+/// sphere, `(u - n)/|u - n|` has density `|n . e| / pi` on the hemisphere `n . e < 0`
+/// (the sphere through the origin tangent to the plane `n . e = 0`). `u` is drawn by
+/// Marsaglia's (1972) disc method. The returned `e` always satisfies `v12 . e <= 0`
+/// (pitfall 8: the tangential rule is odd in `e`).
 #[inline(always)]
 pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -> V3 {
-    let n = scale(1.0 / g, v12);
-    let u: f64 = rng.random();
-    let cos_t = u.sqrt();
-    let sin_t = (1.0 - u).sqrt();
-    let phi = std::f64::consts::TAU * rng.random::<f64>();
-    let (sp, cp) = phi.sin_cos();
-    let (a, b) = unit_orthonormal_pair(n);
-    let (ta, tb) = (sin_t * cp, sin_t * sp);
-    [
-        -cos_t * n[0] + ta * a[0] + tb * b[0],
-        -cos_t * n[1] + ta * a[1] + tb * b[1],
-        -cos_t * n[2] + ta * a[2] + tb * b[2],
-    ]
+    let inv_g = 1.0 / g;
+    let n = [v12[0] * inv_g, v12[1] * inv_g, v12[2] * inv_g];
+    loop {
+        let (a, b) = loop {
+            let a = 2.0 * rng.random::<f64>() - 1.0;
+            let b = 2.0 * rng.random::<f64>() - 1.0;
+            if a * a + b * b < 1.0 {
+                break (a, b);
+            }
+        };
+        let s = a * a + b * b;
+        let f = 2.0 * (1.0 - s).sqrt();
+        let d = [a * f - n[0], b * f - n[1], (1.0 - 2.0 * s) - n[2]];
+        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        // |u - n| = 0 only when u = n, a null event; the guard keeps rounding away from 0/0.
+        if d2 > 1e-24 {
+            return scale(1.0 / d2.sqrt(), d);
+        }
+    }
 }

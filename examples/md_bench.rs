@@ -1,0 +1,68 @@
+//! MD benchmark: collisions per second of the event-driven engine at the paper's density.
+//!
+//! `cargo run --release --example md_bench [collisions_per_particle] [cell_spacings...]`
+//! runs N = 8000 and N = 64000 (box scaled to keep `phi = 0.0146`), eps = 0.9, beta = 0.9,
+//! q = 0.4, one thread, and then a full `run_md` of 1000 collisions per particle (deep cooling).
+
+use dsmc::dsmc::Control;
+use dsmc::md::{random_state, run_md_with_extras, Engine, MdConfig};
+use dsmc::model::Material;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let cpp = args.first().copied().unwrap_or(20.0);
+    let spacings: Vec<f64> = if args.len() > 1 { args[1..].to_vec() } else { vec![1.0] };
+    let mat = Material::new(0.9, 0.9, 0.4).unwrap();
+    for &n in &[8000usize, 64000] {
+        let mut cfg = MdConfig::paper(mat, 1);
+        cfg.particles = n;
+        cfg.box_len = 132.0 * (n as f64 / 8000.0).cbrt();
+        let state = random_state(&cfg, 0).unwrap();
+        for &k in &spacings {
+            let target = k * cfg.density().powf(-1.0 / 3.0);
+            let mut eng = Engine::new(mat, cfg.sigma, cfg.box_len, target, state.clone(), 0.0).unwrap();
+            let goal = (cpp * n as f64 / 2.0) as u64;
+            let start = Instant::now();
+            let mut events = 0u64;
+            while eng.stats.collisions < goal {
+                eng.step();
+                events += 1;
+            }
+            let s = start.elapsed().as_secs_f64();
+            println!(
+                "N = {n:6}  cells/side = {:3} ({:.2} spacings)  {:.3} s  collisions/s = {:.3e}  events/s = {:.3e}  \
+                 ns/collision = {:.0}  crossings/collision = {:.2}  stale/collision = {:.2}",
+                eng.cells_per_side(),
+                k,
+                s,
+                goal as f64 / s,
+                events as f64 / s,
+                1e9 * s / goal as f64,
+                eng.stats.crossings as f64 / goal as f64,
+                eng.stats.stale as f64 / goal as f64
+            );
+        }
+    }
+    // the whole driver: deep cooling over 1000 collisions per particle at N = 8000
+    let mut cfg = MdConfig::paper(mat, 2);
+    cfg.transient = 0.0;
+    cfg.window = 1000.0;
+    let ctl = Control::default();
+    let start = Instant::now();
+    let (rec, ex) = run_md_with_extras(&cfg, 0, &ctl).unwrap();
+    let s = start.elapsed().as_secs_f64();
+    let last = rec.series.last().unwrap();
+    println!(
+        "run_md N = 8000, {:.0} collisions per particle: {:.2} s, collisions/s = {:.3e}, final log10(T/T0) = {:.1}, \
+         homogeneous = {} (S(kmin) = {:.2}, cell variance = {:.3} vs {:.3})",
+        rec.counters.window_collisions_pp,
+        s,
+        rec.counters.collisions as f64 / s,
+        last.log10_t,
+        ex.homogeneity.homogeneous,
+        ex.homogeneity.structure_kmin,
+        ex.homogeneity.cell_variance,
+        ex.homogeneity.cell_variance_poisson
+    );
+}

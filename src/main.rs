@@ -1,0 +1,297 @@
+//! The `dsmc` command line: parse, load the scene, run, write the result. Exit status 0 on
+//! success, 2 on bad input (nothing written), 1 on a failure while running.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use dsmc::scene::{Method, Mode, Scene, SceneError, SceneFile, ThermostatSpec, DEFAULT_SCENE};
+use dsmc::{cli, run};
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(name = "dsmc", version, about = "DSMC of granular gases of inelastic rough spheres: the Boltzmann-equation answer with error bars, theory beside it, and an MD cross-check")]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Print the theory block alone (closed forms, Sonine theory, Galerkin D/D_E) as JSON.
+    Theory(TheoryArgs),
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum ModeArg {
+    Hcs,
+    Thermostat,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum MethodArg {
+    Dsmc,
+    Md,
+}
+
+#[derive(Args, Debug)]
+struct TheoryArgs {
+    #[arg(long, value_enum, default_value = "hcs")]
+    mode: ModeArg,
+    #[arg(long, default_value_t = 0.9, allow_negative_numbers = true)]
+    eps: f64,
+    #[arg(long, default_value_t = 0.9, allow_negative_numbers = true)]
+    beta: f64,
+    #[arg(long, default_value_t = 0.4)]
+    q: f64,
+    /// Evaluate a G x G grid of eps in [0, 1] and beta in [-1, 1] instead of one point.
+    #[arg(long)]
+    grid: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// hcs: homogeneous cooling state; thermostat: white-noise driven steady state.
+    #[arg(long, value_enum)]
+    mode: Option<ModeArg>,
+    /// dsmc (default) or md (event-driven molecular dynamics of the same spheres).
+    #[arg(long, value_enum)]
+    method: Option<MethodArg>,
+    /// Scene file (JSON); without it the embedded default scene runs.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Normal restitution, [-1, 1].
+    #[arg(long, allow_negative_numbers = true)]
+    eps: Option<f64>,
+    /// Tangential restitution, [-1, 1] (-1 smooth, +1 perfectly rough).
+    #[arg(long, allow_negative_numbers = true)]
+    beta: Option<f64>,
+    /// Reduced moment of inertia 4I/(m sigma^2), (0, 2/3].
+    #[arg(long, allow_negative_numbers = true)]
+    q: Option<f64>,
+    /// Simulated particles per replica (tagged ones included).
+    #[arg(long, allow_negative_numbers = true)]
+    particles: Option<i64>,
+    /// Length of the measurement window, collisions per particle.
+    #[arg(long, allow_negative_numbers = true)]
+    collisions_per_particle: Option<f64>,
+    /// Discarded transient, collisions per particle.
+    #[arg(long, allow_negative_numbers = true)]
+    transient: Option<f64>,
+    /// Independent replicas (run in parallel).
+    #[arg(long, allow_negative_numbers = true)]
+    replicas: Option<i64>,
+    /// Random seed (recorded in the result).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, allow_negative_numbers = true)]
+    threads: Option<i64>,
+    /// DSMC step (block lifetime), collisions per particle per step.
+    #[arg(long, allow_negative_numbers = true)]
+    dtau: Option<f64>,
+    /// Batch length for the error bars, collisions per particle.
+    #[arg(long, allow_negative_numbers = true)]
+    batch: Option<f64>,
+    /// Particles per cache block of the DSMC.
+    #[arg(long, allow_negative_numbers = true)]
+    block_size: Option<i64>,
+    /// Thermostat noise strength chi (scene units).
+    #[arg(long, allow_negative_numbers = true)]
+    chi: Option<f64>,
+    /// Thermostat steady temperature to reach (chi from the energy balance).
+    #[arg(long, allow_negative_numbers = true)]
+    temperature: Option<f64>,
+    /// Result file (written atomically); standard output without it.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar and no warnings on standard error.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let argv: Vec<String> = std::env::args().collect();
+    let code = match cli.cmd {
+        Some(Cmd::Theory(t)) => theory(&t),
+        None => run_main(&cli.run, &argv),
+    };
+    ExitCode::from(code)
+}
+
+fn theory(t: &TheoryArgs) -> u8 {
+    let mode = match t.mode {
+        ModeArg::Hcs => dsmc::theory::TheoryMode::Hcs,
+        ModeArg::Thermostat => dsmc::theory::TheoryMode::Thermostat,
+    };
+    if let Some(g) = t.grid {
+        if !(1..=1000).contains(&g) {
+            eprintln!("dsmc: --grid = {g}: allowed range [1, 1000]");
+            return 2;
+        }
+        let eps: Vec<f64> = (0..g).map(|i| if g == 1 { 0.9 } else { i as f64 / (g - 1) as f64 }).collect();
+        let beta: Vec<f64> = (0..g).map(|i| if g == 1 { 0.9 } else { -1.0 + 2.0 * i as f64 / (g - 1) as f64 }).collect();
+        let start = std::time::Instant::now();
+        let points = dsmc::theory::grid(mode, &eps, &beta, t.q);
+        let out = serde_json::json!({ "mode": mode.name(), "q": t.q, "points": points, "wall_s": start.elapsed().as_secs_f64() });
+        println!("{}", serde_json::to_string_pretty(&out).unwrap_or_default());
+        return 0;
+    }
+    for (name, x, ok) in [
+        ("--eps", t.eps, (-1.0..=1.0).contains(&t.eps)),
+        ("--beta", t.beta, (-1.0..=1.0).contains(&t.beta)),
+        ("--q", t.q, t.q > 0.0 && t.q <= 2.0 / 3.0 + 1e-12),
+    ] {
+        if !ok {
+            eprintln!("dsmc: flag {name} = {x}: outside the allowed range ({})", if name == "--q" { "(0, 2/3]" } else { "[-1, 1]" });
+            return 2;
+        }
+    }
+    let block = dsmc::theory::block(mode, t.eps, t.beta, t.q, None);
+    println!("{}", serde_json::to_string_pretty(&block).unwrap_or_default());
+    0
+}
+
+/// Merges the flags into the scene file, remembering which field each flag set.
+fn merge(a: &RunArgs, f: &mut SceneFile) -> Result<BTreeMap<String, String>, SceneError> {
+    let mut flags = BTreeMap::new();
+    let mut note = |field: &str, flag: &str| {
+        flags.insert(field.to_string(), flag.to_string());
+    };
+    let count = |flag: &str, x: i64| -> Result<u64, SceneError> {
+        u64::try_from(x).map_err(|_| SceneError {
+            field: format!("flag {flag}"),
+            value: x.to_string(),
+            allowed: "a non-negative whole number".into(),
+        })
+    };
+    if let Some(m) = a.mode {
+        f.mode = Some(match m {
+            ModeArg::Hcs => Mode::Hcs,
+            ModeArg::Thermostat => Mode::Thermostat,
+        });
+        note("mode", "--mode");
+    }
+    if let Some(m) = a.method {
+        f.method = Some(match m {
+            MethodArg::Dsmc => Method::Dsmc,
+            MethodArg::Md => Method::Md,
+        });
+        note("method", "--method");
+    }
+    macro_rules! set {
+        ($field:ident, $flag:literal) => {
+            if let Some(x) = a.$field {
+                f.$field = Some(x);
+                note(stringify!($field), $flag);
+            }
+        };
+    }
+    macro_rules! set_count {
+        ($field:ident, $flag:literal) => {
+            if let Some(x) = a.$field {
+                f.$field = Some(count($flag, x)?);
+                note(stringify!($field), $flag);
+            }
+        };
+    }
+    set!(eps, "--eps");
+    set!(beta, "--beta");
+    set!(q, "--q");
+    set_count!(particles, "--particles");
+    set!(collisions_per_particle, "--collisions-per-particle");
+    set!(transient, "--transient");
+    set_count!(replicas, "--replicas");
+    set!(seed, "--seed");
+    set_count!(threads, "--threads");
+    set!(dtau, "--dtau");
+    set!(batch, "--batch");
+    set_count!(block_size, "--block-size");
+    if a.chi.is_some() || a.temperature.is_some() {
+        // a flag replaces the scene's choice of chi or temperature
+        let t = ThermostatSpec { chi: a.chi, temperature: a.temperature };
+        if a.chi.is_some() {
+            note("thermostat.chi", "--chi");
+        }
+        if a.temperature.is_some() {
+            note("thermostat.temperature", "--temperature");
+        }
+        f.thermostat = Some(t);
+    }
+    Ok(flags)
+}
+
+fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
+    let quiet = a.quiet;
+    let text = match &a.config {
+        Some(p) => match std::fs::read_to_string(p) {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("dsmc: cannot read scene file {} (flag --config): {e}", p.display());
+                return 2;
+            }
+        },
+        None => DEFAULT_SCENE.to_string(),
+    };
+    let scene = SceneFile::parse(&text).and_then(|mut f| {
+        let flags = merge(a, &mut f)?;
+        Scene::resolve(&f, &flags)
+    });
+    let scene = match scene {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("dsmc: bad input: {e}");
+            return 2;
+        }
+    };
+    let sink = match cli::OutputSink::open(a.out.as_deref()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("dsmc: bad input: {e}");
+            return 2;
+        }
+    };
+    let ctl = dsmc::dsmc::Control::default();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(sig, ctl.stop.clone()) {
+            eprintln!("dsmc: warning: cannot watch signal {sig}: {e}");
+        }
+    }
+    let show = !quiet && std::io::stderr().is_terminal();
+    let outcome = cli::with_progress(show, cli::expected_collisions(&scene), &ctl, || run::run(&scene, &ctl));
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(run::RunFailure::BadInput(e)) => {
+            sink.discard();
+            eprintln!("dsmc: bad input: {e}");
+            return 2;
+        }
+        Err(run::RunFailure::Runtime(e)) => {
+            sink.discard();
+            eprintln!("dsmc: failed: {e}");
+            return 1;
+        }
+    };
+    let result = dsmc::report::result(&scene, &outcome, argv);
+    if !quiet {
+        if let Some(w) = result["warnings"].as_array() {
+            for w in w {
+                eprintln!("dsmc: warning: {}", w.as_str().unwrap_or_default());
+            }
+        }
+    }
+    let complete = result["complete"].as_bool().unwrap_or(false);
+    if let Err(e) = sink.write(&result) {
+        eprintln!("dsmc: failed to write the result: {e}");
+        return 1;
+    }
+    if !complete {
+        eprintln!("dsmc: the run stopped early: {}", result["incomplete"]);
+        return 1;
+    }
+    0
+}

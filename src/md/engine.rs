@@ -1,0 +1,587 @@
+//! The event-driven core: exact pair-collision and cell-crossing events of rough hard spheres in a periodic cube.
+//!
+//! Every particle keeps its position at its own last-update time (`tloc`) and is advanced lazily.
+//! Each particle holds one predicted collision (partner and the partner's collision counter at
+//! prediction time, so that a prediction made stale by the partner's later collision is
+//! recognised when it comes up: lazy invalidation) and its next cell crossing. The tournament
+//! tree orders particles by the earlier of the two. Cells are at least one diameter wide, so a
+//! pair can only touch while in neighbouring cells: a collision costs two scans of 27 cells, a
+//! crossing one scan of the 9 newly adjacent cells.
+
+use super::tree::EventTree;
+use super::MdError;
+use crate::model::vec3::{dot, norm2, sub, V3};
+use crate::model::{collide_rough, collide_smooth, Material};
+
+const NONE: u32 = u32::MAX;
+
+/// Positions (any real coordinates; wrapped into the box), velocities and spins in velocity
+/// units `s = (sigma/2) w`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MdState {
+    pub pos: Vec<V3>,
+    pub vel: Vec<V3>,
+    pub spin: Vec<V3>,
+}
+
+/// What the last processed event was.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Event {
+    Collision,
+    Crossing,
+    /// A prediction invalidated by the partner's later collision (the particle was re-predicted).
+    Stale,
+}
+
+/// Event counters of one engine.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EngineStats {
+    pub collisions: u64,
+    /// Collisions made elastic by the TC model.
+    pub tc_collisions: u64,
+    pub crossings: u64,
+    pub stale: u64,
+}
+
+/// The event-driven hard-sphere system (equal masses; the collision rule is mass-free).
+pub struct Engine {
+    mat: Material,
+    /// The TC model's rule: elastic and smooth (keeps energy and leaves spins alone).
+    tc_mat: Material,
+    smooth: bool,
+    sigma2: f64,
+    l: f64,
+    m: usize,
+    cw: f64,
+    n: usize,
+    pos: Vec<V3>,
+    vel: Vec<V3>,
+    spin: Vec<V3>,
+    /// Unwrapped displacement since the last [`Engine::reset_displacements`], at `tloc`.
+    disp: Vec<V3>,
+    tloc: Vec<f64>,
+    cc: Vec<[u32; 3]>,
+    head: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    count: Vec<u32>,
+    last_coll: Vec<f64>,
+    coll_t: Vec<f64>,
+    partner: Vec<u32>,
+    pcount: Vec<u32>,
+    cross_t: Vec<f64>,
+    /// Axis of the next crossing times 2, plus 1 when moving towards larger coordinates.
+    cross_dir: Vec<u8>,
+    tree: EventTree,
+    t: f64,
+    tc_dt: f64,
+    v2sum: f64,
+    pub stats: EngineStats,
+}
+
+/// Cells per side: width at least `sigma` and about `target` wide.
+pub fn cells_per_side(box_len: f64, sigma: f64, target: f64) -> usize {
+    ((box_len / target.max(sigma)).floor() as usize).clamp(1, 1 << 10)
+}
+
+impl Engine {
+    /// Builds the system from `state` (positions are wrapped into `[0, L)`) with cells about
+    /// `cell_target` wide; overlapping spheres are rejected. `tc_dt` is the TC-model duration
+    /// (0: off).
+    pub fn new(
+        mat: Material,
+        sigma: f64,
+        box_len: f64,
+        cell_target: f64,
+        state: MdState,
+        tc_dt: f64,
+    ) -> Result<Self, MdError> {
+        let n = state.pos.len();
+        if state.vel.len() != n || state.spin.len() != n {
+            return Err(MdError::BadInput {
+                field: "state",
+                value: format!("{} positions, {} velocities, {} spins", n, state.vel.len(), state.spin.len()),
+                allowed: "equal lengths".into(),
+            });
+        }
+        if n < 2 || n >= NONE as usize {
+            return Err(MdError::BadInput { field: "particles", value: n.to_string(), allowed: "2 ..= 4e9".into() });
+        }
+        if !(box_len.is_finite() && sigma > 0.0 && box_len >= 2.0 * sigma) {
+            return Err(MdError::BadInput {
+                field: "box_len",
+                value: box_len.to_string(),
+                allowed: format!(">= 2 sigma = {}", 2.0 * sigma),
+            });
+        }
+        let finite = |a: &[V3]| a.iter().all(|x| x.iter().all(|c| c.is_finite()));
+        if !(finite(&state.pos) && finite(&state.vel) && finite(&state.spin)) {
+            return Err(MdError::BadInput { field: "state", value: "non-finite entry".into(), allowed: "finite".into() });
+        }
+        let m = cells_per_side(box_len, sigma, cell_target);
+        let cw = box_len / m as f64;
+        let mut pos = state.pos;
+        let mut cc = vec![[0u32; 3]; n];
+        for (p, c) in pos.iter_mut().zip(cc.iter_mut()) {
+            for k in 0..3 {
+                p[k] = p[k].rem_euclid(box_len);
+                if p[k] >= box_len {
+                    p[k] = 0.0;
+                }
+                c[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
+            }
+        }
+        let tc_mat = Material::new(1.0, -1.0, mat.q).expect("elastic smooth material is valid");
+        let v2sum = state.vel.iter().map(|v| norm2(*v)).sum();
+        let mut e = Engine {
+            mat,
+            tc_mat,
+            smooth: mat.is_smooth(),
+            sigma2: sigma * sigma,
+            l: box_len,
+            m,
+            cw,
+            n,
+            pos,
+            vel: state.vel,
+            spin: state.spin,
+            disp: vec![[0.0; 3]; n],
+            tloc: vec![0.0; n],
+            cc,
+            head: vec![NONE; m * m * m],
+            next: vec![NONE; n],
+            prev: vec![NONE; n],
+            count: vec![0; n],
+            last_coll: vec![f64::NEG_INFINITY; n],
+            coll_t: vec![f64::INFINITY; n],
+            partner: vec![NONE; n],
+            pcount: vec![0; n],
+            cross_t: vec![f64::INFINITY; n],
+            cross_dir: vec![0; n],
+            tree: EventTree::new(n),
+            t: 0.0,
+            tc_dt,
+            v2sum,
+            stats: EngineStats::default(),
+        };
+        for i in 0..n {
+            e.link(i);
+        }
+        if let Some((i, j, d)) = e.closest_pair().filter(|&(_, _, d)| d < sigma * (1.0 - 1e-12)) {
+            return Err(MdError::BadInput {
+                field: "state",
+                value: format!("spheres {i} and {j} overlap (distance {d} < sigma {sigma})"),
+                allowed: "non-overlapping spheres".into(),
+            });
+        }
+        e.rebuild();
+        Ok(e)
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    pub fn cells_per_side(&self) -> usize {
+        self.m
+    }
+    pub fn velocities(&self) -> &[V3] {
+        &self.vel
+    }
+    pub fn spins(&self) -> &[V3] {
+        &self.spin
+    }
+    /// `sum v^2`, kept up to date at every collision.
+    pub fn v2sum(&self) -> f64 {
+        self.v2sum
+    }
+    /// Sets the TC-model duration (engine time units).
+    pub fn set_tc(&mut self, tc_dt: f64) {
+        self.tc_dt = tc_dt;
+    }
+    /// Moves the clock to `t` without an event (`t` must not pass the next event).
+    pub fn set_time(&mut self, t: f64) {
+        debug_assert!(t <= self.tree.top().1);
+        self.t = t;
+    }
+
+    #[inline(always)]
+    fn cell_index(&self, c: [u32; 3]) -> usize {
+        (c[2] as usize * self.m + c[1] as usize) * self.m + c[0] as usize
+    }
+
+    fn link(&mut self, i: usize) {
+        let c = self.cell_index(self.cc[i]);
+        let h = self.head[c];
+        self.next[i] = h;
+        self.prev[i] = NONE;
+        if h != NONE {
+            self.prev[h as usize] = i as u32;
+        }
+        self.head[c] = i as u32;
+    }
+
+    fn unlink(&mut self, i: usize) {
+        let (p, nx) = (self.prev[i], self.next[i]);
+        if p != NONE {
+            self.next[p as usize] = nx;
+        } else {
+            let c = self.cell_index(self.cc[i]);
+            self.head[c] = nx;
+        }
+        if nx != NONE {
+            self.prev[nx as usize] = p;
+        }
+    }
+
+    /// Position of `i` at the current time (not wrapped).
+    #[inline(always)]
+    fn pos_now(&self, i: usize) -> V3 {
+        let dt = self.t - self.tloc[i];
+        let (p, v) = (self.pos[i], self.vel[i]);
+        [p[0] + v[0] * dt, p[1] + v[1] * dt, p[2] + v[2] * dt]
+    }
+
+    #[inline(always)]
+    fn advance(&mut self, i: usize) {
+        let dt = self.t - self.tloc[i];
+        let v = self.vel[i];
+        for k in 0..3 {
+            self.pos[i][k] += v[k] * dt;
+            self.disp[i][k] += v[k] * dt;
+        }
+        self.tloc[i] = self.t;
+    }
+
+    /// Neighbour cell along one axis: index and the image shift to add to its particles.
+    #[inline(always)]
+    fn wrap(&self, c: u32, d: i32) -> (u32, f64) {
+        let k = c as i32 + d;
+        if k < 0 {
+            ((self.m - 1) as u32, -self.l)
+        } else if k >= self.m as i32 {
+            (0, self.l)
+        } else {
+            (k as u32, 0.0)
+        }
+    }
+
+    /// Earliest collision of `i` (at `xi`, `vi`) with the particles of one cell (image `shift`).
+    #[inline(always)]
+    fn scan_cell(&self, i: usize, xi: V3, vi: V3, cell: [u32; 3], shift: V3, best: &mut (f64, u32)) {
+        let mut j = self.head[self.cell_index(cell)];
+        while j != NONE {
+            let ju = j as usize;
+            if ju != i {
+                let dtj = self.t - self.tloc[ju];
+                let (pj, vj) = (self.pos[ju], self.vel[ju]);
+                let r = [
+                    xi[0] - (pj[0] + vj[0] * dtj + shift[0]),
+                    xi[1] - (pj[1] + vj[1] * dtj + shift[1]),
+                    xi[2] - (pj[2] + vj[2] * dtj + shift[2]),
+                ];
+                let v = sub(vi, vj);
+                let b = dot(r, v);
+                if b < 0.0 {
+                    let v2 = norm2(v);
+                    let c = norm2(r) - self.sigma2;
+                    let disc = b * b - v2 * c;
+                    if disc > 0.0 {
+                        // stable root; an approaching pair that already overlaps by round-off
+                        // (c < 0) collides at once
+                        let dt = (c / (disc.sqrt() - b)).max(0.0);
+                        if self.t + dt < best.0 {
+                            *best = (self.t + dt, j);
+                        }
+                    }
+                }
+            }
+            j = self.next[ju];
+        }
+    }
+
+    /// Scans the cells at offsets `d0 x d1 x d2` (each a list of offsets) around `i`'s cell.
+    #[inline(always)]
+    fn scan(&self, i: usize, ranges: [&[i32]; 3], best: &mut (f64, u32)) {
+        let xi = self.pos_now(i);
+        let vi = self.vel[i];
+        let c = self.cc[i];
+        for &dz in ranges[2] {
+            let (cz, sz) = self.wrap(c[2], dz);
+            for &dy in ranges[1] {
+                let (cy, sy) = self.wrap(c[1], dy);
+                for &dx in ranges[0] {
+                    let (cx, sx) = self.wrap(c[0], dx);
+                    self.scan_cell(i, xi, vi, [cx, cy, cz], [sx, sy, sz], best);
+                }
+            }
+        }
+    }
+
+    fn store_collision(&mut self, i: usize, best: (f64, u32)) {
+        self.coll_t[i] = best.0;
+        self.partner[i] = best.1;
+        self.pcount[i] = if best.1 == NONE { 0 } else { self.count[best.1 as usize] };
+    }
+
+    /// Full collision prediction of `i` over its 27 neighbour cells.
+    fn predict_collision(&mut self, i: usize) {
+        const ALL: [i32; 3] = [-1, 0, 1];
+        let mut best = (f64::INFINITY, NONE);
+        self.scan(i, [&ALL, &ALL, &ALL], &mut best);
+        self.store_collision(i, best);
+    }
+
+    /// Next cell crossing of `i` from its current trajectory.
+    fn predict_crossing(&mut self, i: usize) {
+        let (p, v, c) = (self.pos[i], self.vel[i], self.cc[i]);
+        let mut best = f64::INFINITY;
+        let mut dir = 0u8;
+        for k in 0..3 {
+            let dt = if v[k] > 0.0 {
+                ((c[k] + 1) as f64 * self.cw - p[k]) / v[k]
+            } else if v[k] < 0.0 {
+                (c[k] as f64 * self.cw - p[k]) / v[k]
+            } else {
+                f64::INFINITY
+            };
+            if dt < best {
+                best = dt;
+                dir = 2 * k as u8 + (v[k] > 0.0) as u8;
+            }
+        }
+        // tloc is the current time here; round-off may put a particle a hair past its boundary
+        self.cross_t[i] = self.tloc[i] + best.max(0.0);
+        self.cross_dir[i] = dir;
+    }
+
+    #[inline(always)]
+    fn schedule(&mut self, i: usize) {
+        self.tree.update(i, self.coll_t[i].min(self.cross_t[i]));
+    }
+
+    /// Recomputes every prediction (after the state changed globally).
+    fn rebuild(&mut self) {
+        for i in 0..self.n {
+            self.advance(i);
+        }
+        for i in 0..self.n {
+            self.predict_collision(i);
+            self.predict_crossing(i);
+            self.tree.set_key(i, self.coll_t[i].min(self.cross_t[i]));
+        }
+        self.tree.build();
+    }
+
+    /// Time of the next event.
+    #[inline(always)]
+    pub fn next_time(&self) -> f64 {
+        self.tree.top().1
+    }
+
+    /// Processes the next event (the clock moves to its time).
+    #[inline]
+    pub fn step(&mut self) -> Event {
+        let (i, t) = self.tree.top();
+        self.t = t;
+        if self.coll_t[i] <= self.cross_t[i] {
+            let j = self.partner[i] as usize;
+            if self.count[j] != self.pcount[i] {
+                self.stats.stale += 1;
+                self.predict_collision(i);
+                self.schedule(i);
+                return Event::Stale;
+            }
+            self.collide(i, j);
+            Event::Collision
+        } else {
+            self.cross(i);
+            Event::Crossing
+        }
+    }
+
+    fn collide(&mut self, i: usize, j: usize) {
+        self.advance(i);
+        self.advance(j);
+        let mut r = sub(self.pos[i], self.pos[j]);
+        for x in r.iter_mut() {
+            *x -= self.l * (*x / self.l).round();
+        }
+        let d = norm2(r).sqrt();
+        let e = [r[0] / d, r[1] / d, r[2] / d];
+        let tc = self.t - self.last_coll[i] < self.tc_dt || self.t - self.last_coll[j] < self.tc_dt;
+        let mat = if tc { &self.tc_mat } else { &self.mat };
+        let (mut vi, mut vj) = (self.vel[i], self.vel[j]);
+        let before = norm2(vi) + norm2(vj);
+        if self.smooth || tc {
+            collide_smooth(mat, e, &mut vi, &mut vj);
+        } else {
+            let (mut si, mut sj) = (self.spin[i], self.spin[j]);
+            collide_rough(mat, e, &mut vi, &mut vj, &mut si, &mut sj);
+            self.spin[i] = si;
+            self.spin[j] = sj;
+        }
+        self.vel[i] = vi;
+        self.vel[j] = vj;
+        self.v2sum += norm2(vi) + norm2(vj) - before;
+        self.count[i] = self.count[i].wrapping_add(1);
+        self.count[j] = self.count[j].wrapping_add(1);
+        self.last_coll[i] = self.t;
+        self.last_coll[j] = self.t;
+        self.stats.collisions += 1;
+        self.stats.tc_collisions += tc as u64;
+        for k in [i, j] {
+            self.predict_collision(k);
+            self.predict_crossing(k);
+            self.schedule(k);
+        }
+    }
+
+    fn cross(&mut self, i: usize) {
+        self.stats.crossings += 1;
+        self.advance(i);
+        self.unlink(i);
+        let dir = self.cross_dir[i];
+        let k = (dir / 2) as usize;
+        let up = dir & 1 == 1;
+        let c = &mut self.cc[i][k];
+        if up {
+            if *c as usize + 1 == self.m {
+                *c = 0;
+                self.pos[i][k] -= self.l;
+            } else {
+                *c += 1;
+            }
+        } else if *c == 0 {
+            *c = (self.m - 1) as u32;
+            self.pos[i][k] += self.l;
+        } else {
+            *c -= 1;
+        }
+        self.link(i);
+        self.predict_crossing(i);
+        // The trajectory is unchanged: a still-valid prediction stays the best over the cells
+        // already scanned, and only the slab of newly adjacent cells needs a look.
+        let p = self.partner[i];
+        if p == NONE || self.count[p as usize] == self.pcount[i] {
+            const ALL: [i32; 3] = [-1, 0, 1];
+            let side = [if up { 1 } else { -1 }];
+            let mut ranges: [&[i32]; 3] = [&ALL, &ALL, &ALL];
+            ranges[k] = &side;
+            let mut best = (self.coll_t[i], p);
+            self.scan(i, ranges, &mut best);
+            if best.1 != p {
+                self.store_collision(i, best);
+            }
+        } else {
+            self.predict_collision(i);
+        }
+        self.schedule(i);
+    }
+
+    /// Brings every particle to the current time, applies `v <- lambda (v - shift)`,
+    /// `s <- lambda s`, restarts the clock at 0 and re-predicts everything. Times scale by
+    /// `1/lambda`, which keeps the TC model's memory consistent.
+    pub fn rescale(&mut self, lambda: f64, shift: V3) {
+        let t = self.t;
+        for i in 0..self.n {
+            self.advance(i);
+            self.tloc[i] = 0.0;
+            for k in 0..3 {
+                self.vel[i][k] = lambda * (self.vel[i][k] - shift[k]);
+                self.spin[i][k] *= lambda;
+            }
+            self.last_coll[i] = (self.last_coll[i] - t) / lambda;
+        }
+        self.t = 0.0;
+        self.v2sum = self.vel.iter().map(|v| norm2(*v)).sum();
+        self.rebuild();
+    }
+
+    /// Unwrapped displacement of `i` since the last reset, at the current time.
+    #[inline]
+    pub fn displacement(&self, i: usize) -> V3 {
+        let dt = self.t - self.tloc[i];
+        let (d, v) = (self.disp[i], self.vel[i]);
+        [d[0] + v[0] * dt, d[1] + v[1] * dt, d[2] + v[2] * dt]
+    }
+
+    /// Restarts every displacement at 0 (now).
+    pub fn reset_displacements(&mut self) {
+        for i in 0..self.n {
+            self.advance(i);
+            self.disp[i] = [0.0; 3];
+        }
+    }
+
+    /// Position of `i` now, wrapped into the box.
+    pub fn position(&self, i: usize) -> V3 {
+        let p = self.pos_now(i);
+        p.map(|x| x.rem_euclid(self.l))
+    }
+
+    /// Particles per cell (cells of the event engine).
+    pub fn cell_occupation(&self, out: &mut Vec<u32>) {
+        out.clear();
+        out.resize(self.head.len(), 0);
+        for c in &self.cc {
+            out[self.cell_index(*c)] += 1;
+        }
+    }
+
+    /// `sum m v^2/2 + q m s^2/2` per unit mass.
+    pub fn energy(&self) -> f64 {
+        let q = self.mat.q;
+        self.vel.iter().zip(&self.spin).map(|(v, s)| 0.5 * norm2(*v) + 0.5 * q * norm2(*s)).sum()
+    }
+
+    /// Total momentum per unit mass.
+    pub fn momentum(&self) -> V3 {
+        let mut p = [0.0; 3];
+        for v in &self.vel {
+            for k in 0..3 {
+                p[k] += v[k];
+            }
+        }
+        p
+    }
+
+    /// The closest pair now (minimum image), through the cell lists: `(i, j, distance)`.
+    pub fn closest_pair(&self) -> Option<(usize, usize, f64)> {
+        let mut best: Option<(usize, usize, f64)> = None;
+        let now: Vec<V3> = (0..self.n).map(|i| self.pos_now(i)).collect();
+        for i in 0..self.n {
+            let c = self.cc[i];
+            for dz in -1..=1 {
+                let (cz, _) = self.wrap(c[2], dz);
+                for dy in -1..=1 {
+                    let (cy, _) = self.wrap(c[1], dy);
+                    for dx in -1..=1 {
+                        let (cx, _) = self.wrap(c[0], dx);
+                        let mut j = self.head[self.cell_index([cx, cy, cz])];
+                        while j != NONE {
+                            let ju = j as usize;
+                            if ju > i {
+                                let mut r = sub(now[i], now[ju]);
+                                for x in r.iter_mut() {
+                                    *x -= self.l * (*x / self.l).round();
+                                }
+                                let d = norm2(r).sqrt();
+                                if best.is_none_or(|b| d < b.2) {
+                                    best = Some((i, ju, d));
+                                }
+                            }
+                            j = self.next[ju];
+                        }
+                    }
+                }
+            }
+        }
+        best
+    }
+}

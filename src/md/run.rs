@@ -1,0 +1,436 @@
+//! The MD driver: the rescaled-time clock, samples, batches and MSD segments, rescaling of the cooling gas, homogeneity and collapse checks.
+//!
+//! `T` changes only at collisions, so the rescaled time `tau = int dt / tau_c` is integrated
+//! exactly, event by event. Samples fall at regular `tau` (every [`SAMPLE_DTAU`] or a little
+//! less, so that a batch holds a whole number of them); at every batch boundary all particles
+//! are brought to the current time, velocities and spins are rescaled together to `T = t0` and
+//! the total momentum is removed (pitfalls 1 and 2), and every event is predicted afresh.
+
+use super::engine::{Engine, EngineStats, Event, MdState};
+use super::{MdConfig, MdError};
+use crate::dsmc::Control;
+use crate::model::vec3::{dot, norm2, V3};
+use crate::observe::{Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot};
+use std::sync::atomic::Ordering;
+
+/// Target sampling interval in rescaled time.
+pub const SAMPLE_DTAU: f64 = 0.5;
+/// Default TC-model duration, in mean free times: about 2e-5 of all collisions are affected
+/// in a homogeneous gas, far below any statistical error here.
+pub const DEFAULT_TC: f64 = 1e-5;
+/// Engine cells about this many mean interparticle spacings `n^(-1/3)` wide (never less than
+/// `sigma`): fastest in examples/md_bench.rs at the paper's density.
+const CELL_SPACINGS: f64 = 1.0;
+/// A sample interval with this many times the collisions of a homogeneous gas is a collapse.
+const STALL_FACTOR: f64 = 100.0;
+/// Homogeneity thresholds: window means of `|rho_k|^2/N` at the smallest `k` and of the cell
+/// occupation variance over its mean, relative to their Poisson values.
+const MAX_STRUCTURE: f64 = 2.0;
+const MAX_CELL_VARIANCE: f64 = 1.5;
+
+/// How homogeneous the gas stayed over the measurement window.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Homogeneity {
+    /// Window mean of `|rho_k|^2 / N` over the three smallest wave vectors `2 pi/L e_a`
+    /// (grows exponentially when clusters form).
+    pub structure_kmin: f64,
+    /// Its value for uncorrelated points (1) and for equilibrium hard spheres at this packing
+    /// (Carnahan–Starling compressibility `S(0)`).
+    pub structure_poisson: f64,
+    pub structure_hs: f64,
+    /// Window mean of `sum_c (n_c - N/K)^2 / N` over the `K` engine cells, and its value for
+    /// uncorrelated points, `1 - 1/K`.
+    pub cell_variance: f64,
+    pub cell_variance_poisson: f64,
+    pub cells: usize,
+    /// `(structure_kmin, cell_variance)` per batch.
+    pub per_batch: Vec<(f64, f64)>,
+    /// `structure_kmin < 2` and `cell_variance < 1.5 (1 - 1/K)`.
+    pub homogeneous: bool,
+}
+
+/// What an MD run measured besides its [`ReplicaRecord`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MdExtras {
+    pub homogeneity: Homogeneity,
+    pub stats: EngineStats,
+    pub packing_fraction: f64,
+    pub g2: f64,
+    pub cells_per_side: usize,
+    /// TC-model duration used, in mean free times.
+    pub tc_time: f64,
+}
+
+/// One run from its random initial state, with its extras.
+pub fn run_md_with_extras(cfg: &MdConfig, run: u64, ctl: &Control) -> Result<(ReplicaRecord, MdExtras), MdError> {
+    let state = super::random_state(cfg, run)?;
+    run_md_from_state(cfg, run, state, ctl)
+}
+
+/// Moment sums of velocities and spins (blocks of 4096 combined with compensation).
+fn moments(vel: &[V3], spin: &[V3], spin_on: bool) -> MomentSums {
+    let blocks: Vec<BlockMoments> = vel
+        .chunks(4096)
+        .zip(spin.chunks(4096))
+        .map(|(v, s)| {
+            let mut b = BlockMoments::default();
+            for (v, s) in v.iter().zip(s) {
+                if spin_on { b.add_vs(*v, *s) } else { b.add_v(*v) }
+            }
+            b
+        })
+        .collect();
+    MomentSums::combine(&blocks)
+}
+
+/// Batch accumulator (as the DSMC's).
+#[derive(Default)]
+struct BatchAcc {
+    samples: usize,
+    t: f64,
+    a20: f64,
+    rot: [f64; 4],
+    structure: f64,
+    cellvar: f64,
+    x2_by_lag: Vec<(f64, f64)>,
+}
+
+/// The state of the driver between samples.
+struct Driver<'a> {
+    cfg: &'a MdConfig,
+    run: u64,
+    eng: Engine,
+    nf: f64,
+    /// `dtau/dt = kc sqrt(T)` and `X~ = kx X`.
+    kc: f64,
+    kx: f64,
+    tc: f64,
+    tau: f64,
+    rate: f64,
+    /// `ln` of the factor from internal to physical velocities (grows as the gas is rescaled).
+    ln_v: f64,
+    spin_on: bool,
+    occupation: Vec<u32>,
+}
+
+impl Driver<'_> {
+    fn t_internal(&self, m: &MomentSums) -> f64 {
+        self.cfg.mass * m.snapshot(self.cfg.material.q, false).t
+    }
+
+    fn set_rate(&mut self) -> Result<(), MdError> {
+        let t = self.cfg.mass * self.eng.v2sum() / (3.0 * self.nf);
+        if !(t.is_finite() && t > 0.0) {
+            return Err(MdError::NonFinite {
+                run: self.run,
+                step: self.eng.stats.collisions,
+                quantity: "translational temperature (or it vanished)",
+            });
+        }
+        self.rate = self.kc * t.sqrt();
+        // the TC duration is counted in mean free times tau_c = 1/rate
+        self.eng.set_tc(self.tc / self.rate);
+        Ok(())
+    }
+
+    /// Processes events until `tau` reaches `target`; more than `limit` collisions is a collapse.
+    fn advance_to(&mut self, target: f64, limit: u64) -> Result<(), MdError> {
+        let start = self.eng.stats.collisions;
+        loop {
+            let te = self.eng.next_time();
+            let tau_e = self.tau + (te - self.eng.time()) * self.rate;
+            if tau_e >= target {
+                let ts = self.eng.time() + (target - self.tau) / self.rate;
+                self.eng.set_time(ts.min(te));
+                self.tau = target;
+                return Ok(());
+            }
+            self.tau = tau_e;
+            if self.eng.step() == Event::Collision {
+                self.rate = self.kc * (self.cfg.mass * self.eng.v2sum() / (3.0 * self.nf)).sqrt();
+                let done = self.eng.stats.collisions - start;
+                if done > limit {
+                    return Err(MdError::Collapse {
+                        step: self.eng.stats.collisions,
+                        detail: format!(
+                            "{done} collisions within {SAMPLE_DTAU} tau (a homogeneous gas has about {:.0}) \
+                             at tau = {:.3}: an inelastic-collapse sequence or runaway clustering; \
+                             enable or lengthen the TC model (tc_time), or lower the density",
+                            limit as f64 / STALL_FACTOR,
+                            self.tau
+                        ),
+                    });
+                }
+                if !self.rate.is_finite() {
+                    return Err(MdError::NonFinite {
+                        run: self.run,
+                        step: self.eng.stats.collisions,
+                        quantity: "translational temperature",
+                    });
+                }
+            }
+        }
+    }
+
+    /// Rescales velocities and spins to `T = t0` and removes the total momentum.
+    fn rescale(&mut self, m: &MomentSums) -> Result<(), MdError> {
+        let t = self.t_internal(m);
+        let lambda = (self.cfg.t0 / t).sqrt();
+        if !(lambda.is_finite() && lambda > 0.0) {
+            return Err(MdError::NonFinite { run: self.run, step: self.eng.stats.collisions, quantity: "rescaling factor" });
+        }
+        let shift = m.v.map(|x| x / m.n);
+        self.eng.rescale(lambda, shift);
+        self.ln_v -= lambda.ln();
+        self.set_rate()
+    }
+
+    /// `sum_i |d_i - dbar|^2` of the displacements since the segment start (centre of mass removed).
+    fn msd_sum(&self) -> f64 {
+        let (mut s2, mut s) = (0.0, [0.0; 3]);
+        for i in 0..self.eng.len() {
+            let d = self.eng.displacement(i);
+            s2 += norm2(d);
+            for k in 0..3 {
+                s[k] += d[k];
+            }
+        }
+        s2 - norm2(s) / self.nf
+    }
+
+    /// `(|rho_k|^2/N averaged over the three axes at k = 2 pi/L, cell variance ratio)`.
+    fn homogeneity(&mut self) -> (f64, f64) {
+        let k = std::f64::consts::TAU / self.cfg.box_len;
+        let mut acc = [[0.0; 2]; 3];
+        for i in 0..self.eng.len() {
+            let p = self.eng.position(i);
+            for a in 0..3 {
+                let (s, c) = (k * p[a]).sin_cos();
+                acc[a][0] += c;
+                acc[a][1] += s;
+            }
+        }
+        let sk = acc.iter().map(|z| (z[0] * z[0] + z[1] * z[1]) / self.nf).sum::<f64>() / 3.0;
+        self.eng.cell_occupation(&mut self.occupation);
+        let mean = self.nf / self.occupation.len() as f64;
+        let var = self.occupation.iter().map(|&c| (c as f64 - mean).powi(2)).sum::<f64>() / self.nf;
+        (sk, var)
+    }
+
+    fn point(&self, snap: &Snapshot) -> SeriesPoint {
+        let ln10 = std::f64::consts::LN_10;
+        let ln_t = 2.0 * self.ln_v + (self.cfg.mass * snap.t / self.cfg.t0).ln();
+        let rot = snap.rot.filter(|_| self.spin_on);
+        SeriesPoint {
+            tau: self.tau,
+            collisions_pp: 2.0 * self.eng.stats.collisions as f64 / self.nf,
+            log10_t: ln_t / ln10,
+            log10_r_temp: rot.map(|r| (2.0 * self.ln_v + (self.cfg.mass * r.r_temp / self.cfg.t0).ln()) / ln10),
+            r: rot.map(|r| r.r),
+            a20: snap.a20,
+            a02: rot.map(|r| r.a02),
+            a11: rot.map(|r| r.a11),
+            bbar: rot.map(|r| r.bbar),
+        }
+    }
+}
+
+/// One run from a given state (checked: no overlaps; positions are wrapped into the box).
+pub fn run_md_from_state(
+    cfg: &MdConfig,
+    run: u64,
+    state: MdState,
+    ctl: &Control,
+) -> Result<(ReplicaRecord, MdExtras), MdError> {
+    cfg.validate()?;
+    if state.pos.len() != cfg.particles {
+        return Err(MdError::BadInput {
+            field: "state",
+            value: format!("{} spheres", state.pos.len()),
+            allowed: format!("particles = {}", cfg.particles),
+        });
+    }
+    let n = cfg.particles;
+    let nf = n as f64;
+    let dens = cfg.density();
+    let g2 = cfg.g2();
+    let sqrt_pi = std::f64::consts::PI.sqrt();
+    let coef = 4.0 * sqrt_pi * g2 * cfg.sigma.powi(2) * dens;
+    let tc = cfg.tc_time.unwrap_or(super::DEFAULT_TC);
+    let cell_target = CELL_SPACINGS * dens.powf(-1.0 / 3.0);
+    let eng = Engine::new(cfg.material, cfg.sigma, cfg.box_len, cell_target, state, 0.0)?;
+    let mut d = Driver {
+        cfg,
+        run,
+        eng,
+        nf,
+        kc: coef / cfg.mass.sqrt(),
+        kx: coef / std::f64::consts::SQRT_2,
+        tc,
+        tau: 0.0,
+        rate: 0.0,
+        ln_v: 0.0,
+        spin_on: !cfg.material.is_smooth(),
+        occupation: Vec::new(),
+    };
+    d.set_rate()?;
+    // the initial temperature is t0 up to round-off; the physical clock starts from it
+    d.ln_v = 0.5 * (cfg.t0 / (cfg.mass * d.eng.v2sum() / (3.0 * nf))).ln();
+
+    let spb = ((cfg.batch / SAMPLE_DTAU).ceil() as usize).max(1);
+    let dts = cfg.batch / spb as f64;
+    let limit = (STALL_FACTOR * 0.5 * nf * dts).ceil() as u64 + 1000;
+    let q = cfg.material.q;
+    let kx2 = d.kx * d.kx;
+    let mut rec = ReplicaRecord::default();
+    let mut c = Counters::default();
+    let mut in_window = false;
+    let mut window_start_coll = 0u64;
+    let mut since_rescale = 0usize;
+    let mut batch = BatchAcc::default();
+    let mut batch_index = 0usize;
+    let mut batch_ln_t0 = 0.0;
+    let mut lag_sum: Vec<(f64, f64)> = vec![(0.0, 0.0); spb];
+    let mut prev: Vec<V3> = vec![[0.0; 3]; n];
+    let mut hom = Homogeneity {
+        structure_poisson: 1.0,
+        structure_hs: {
+            let p = cfg.packing_fraction();
+            (1.0 - p).powi(4) / (1.0 + 4.0 * p + 4.0 * p * p - 4.0 * p.powi(3) + p.powi(4))
+        },
+        cells: d.eng.cells_per_side().pow(3),
+        cell_variance_poisson: 1.0 - 1.0 / (d.eng.cells_per_side().pow(3) as f64),
+        ..Default::default()
+    };
+    let mut reported = 0u64;
+    let mut sample: u64 = 0;
+    let mut m = moments(d.eng.velocities(), d.eng.spins(), d.spin_on);
+    rec.series.push(d.point(&m.snapshot(q, d.spin_on)));
+    loop {
+        if ctl.stop.load(Ordering::Relaxed) {
+            rec.incomplete = Some("interrupted".into());
+            break;
+        }
+        let coll_pp = 2.0 * d.eng.stats.collisions as f64 / nf;
+        if !in_window && coll_pp >= cfg.transient {
+            in_window = true;
+            window_start_coll = d.eng.stats.collisions;
+            c.transient_collisions_pp = coll_pp;
+            c.transient_tau = d.tau;
+            d.rescale(&m)?;
+            d.eng.reset_displacements();
+            since_rescale = 0;
+            m = moments(d.eng.velocities(), d.eng.spins(), d.spin_on);
+            batch_ln_t0 = 2.0 * d.ln_v + (d.t_internal(&m) / cfg.t0).ln();
+        }
+        let target = d.tau + dts;
+        let res = d.advance_to(target, limit);
+        ctl.collisions.fetch_add(d.eng.stats.collisions - reported, Ordering::Relaxed);
+        reported = d.eng.stats.collisions;
+        res?;
+        sample += 1;
+        d.set_rate()?;
+        m = moments(d.eng.velocities(), d.eng.spins(), d.spin_on);
+        let snap = m.snapshot(q, d.spin_on);
+        if !(snap.t.is_finite() && snap.a20.is_finite()) {
+            return Err(MdError::NonFinite { run, step: d.eng.stats.collisions, quantity: "velocity moments" });
+        }
+        let point = d.point(&snap);
+        if sample % cfg.series_every.max(1) as u64 == 0 {
+            rec.series.push(point);
+        }
+        since_rescale += 1;
+        if !in_window {
+            if since_rescale == spb {
+                d.rescale(&m)?;
+                since_rescale = 0;
+            }
+            continue;
+        }
+        batch.samples += 1;
+        batch.t += (point.log10_t * std::f64::consts::LN_10).exp();
+        batch.a20 += snap.a20;
+        if let Some(r) = snap.rot.filter(|_| d.spin_on) {
+            for (acc, x) in batch.rot.iter_mut().zip([r.r, r.a02, r.a11, r.bbar]) {
+                *acc += x;
+            }
+        }
+        let (sk, cv) = d.homogeneity();
+        batch.structure += sk;
+        batch.cellvar += cv;
+        batch.x2_by_lag.push((batch.samples as f64 * dts, d.msd_sum() / nf * kx2));
+        if batch.samples < spb {
+            continue;
+        }
+        // --- close the batch and its MSD segment
+        let k = batch.samples as f64;
+        let tau_len = k * dts;
+        let mut dbar = [0.0; 3];
+        for i in 0..n {
+            let x = d.eng.displacement(i);
+            for a in 0..3 {
+                dbar[a] += x[a] / nf;
+            }
+        }
+        let mut seg_q = 0.0;
+        for (i, p) in prev.iter_mut().enumerate() {
+            let x = d.eng.displacement(i);
+            let x = [x[0] - dbar[0], x[1] - dbar[1], x[2] - dbar[2]];
+            seg_q += norm2(x) + 2.0 * dot(x, *p);
+            *p = x;
+        }
+        let ln_t1 = point.log10_t * std::f64::consts::LN_10;
+        let rot = d.spin_on.then(|| batch.rot.map(|x| x / k));
+        rec.batches.push(Batch {
+            tau_len,
+            t: batch.t / k,
+            a20: batch.a20 / k,
+            r: rot.map(|x| x[0]),
+            a02: rot.map(|x| x[1]),
+            a11: rot.map(|x| x[2]),
+            bbar: rot.map(|x| x[3]),
+            zeta_star: -0.75 * (ln_t1 - batch_ln_t0) / tau_len,
+            d_over_de: (batch_index > 0).then(|| 2.0 / 9.0 * seg_q / nf * kx2 / tau_len),
+        });
+        hom.per_batch.push((batch.structure / k, batch.cellvar / k));
+        for (acc, x) in lag_sum.iter_mut().zip(&batch.x2_by_lag) {
+            acc.0 += x.0;
+            acc.1 += x.1;
+        }
+        batch = BatchAcc::default();
+        batch_index += 1;
+        d.eng.reset_displacements();
+        d.rescale(&m)?;
+        since_rescale = 0;
+        batch_ln_t0 = ln_t1;
+        let window_pp = 2.0 * (d.eng.stats.collisions - window_start_coll) as f64 / nf;
+        if window_pp >= cfg.window {
+            c.window_collisions_pp = window_pp;
+            break;
+        }
+    }
+    if batch_index > 0 {
+        let b = batch_index as f64;
+        rec.msd_lag = lag_sum.iter().map(|(t, x)| (t / b, x / b)).collect();
+        hom.structure_kmin = hom.per_batch.iter().map(|x| x.0).sum::<f64>() / b;
+        hom.cell_variance = hom.per_batch.iter().map(|x| x.1).sum::<f64>() / b;
+    }
+    hom.homogeneous = hom.structure_kmin < MAX_STRUCTURE * hom.structure_poisson
+        && hom.cell_variance < MAX_CELL_VARIANCE * hom.cell_variance_poisson;
+    c.steps = sample;
+    c.collisions = d.eng.stats.collisions;
+    c.window_tau = rec.batches.iter().map(|b| b.tau_len).sum();
+    if c.window_collisions_pp == 0.0 && in_window {
+        c.window_collisions_pp = 2.0 * (d.eng.stats.collisions - window_start_coll) as f64 / nf;
+    }
+    rec.counters = c;
+    let extras = MdExtras {
+        homogeneity: hom,
+        stats: d.eng.stats,
+        packing_fraction: cfg.packing_fraction(),
+        g2,
+        cells_per_side: d.eng.cells_per_side(),
+        tc_time: tc,
+    };
+    Ok((rec, extras))
+}

@@ -1,0 +1,264 @@
+//! The result file (`dsmc-result/1`, DESIGN.md): measured values with standard errors, the
+//! theory beside them, down-sampled series, and what the run cost.
+
+use crate::observe::estimate::{self, Drift, Estimate};
+use crate::observe::{Batch, ReplicaRecord};
+use crate::run::Outcome;
+use crate::scene::{Method, Mode, Observable, Scene};
+use crate::theory::{self, Coefficients, TheoryMode};
+use serde_json::{json, Map, Value};
+
+/// The crate version, recorded in every result.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+fn est(e: Estimate) -> Value {
+    json!({ "mean": e.mean, "stderr": e.stderr, "samples": e.samples })
+}
+
+fn put(m: &mut Map<String, Value>, key: &str, e: Option<Estimate>) {
+    if let Some(e) = e {
+        if e.mean.is_finite() && e.stderr.is_finite() {
+            m.insert(key.into(), est(e));
+        }
+    }
+}
+
+/// Finite numbers only: JSON has no NaN, and a result never carries one.
+fn finite_or_null(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+/// The measured estimates of a run (keys of the contract).
+pub struct Measured {
+    pub map: Map<String, Value>,
+    pub coefficients: Option<Coefficients>,
+    pub d_over_de: Option<Estimate>,
+    pub t: Option<Estimate>,
+}
+
+pub fn measured(scene: &Scene, recs: &[ReplicaRecord]) -> Measured {
+    let mut m = Map::new();
+    let e = |f: &dyn Fn(&Batch) -> Option<f64>| estimate::estimate(recs, f);
+    let a20 = e(&|b| Some(b.a20));
+    put(&mut m, "a20", a20);
+    put(&mut m, "zeta_star", e(&|b| Some(b.zeta_star)));
+    let t = (scene.mode == Mode::Thermostat).then(|| e(&|b| Some(b.t))).flatten().map(|x| x.scaled(scene.temperature0));
+    put(&mut m, "T", t);
+    let (r, a02, a11, bbar) = (e(&|b| b.r), e(&|b| b.a02), e(&|b| b.a11), e(&|b| b.bbar));
+    if scene.wants(Observable::Spin) {
+        put(&mut m, "r", r);
+        if let (Some(t), Some(r)) = (t, r) {
+            // R = r T; the error of the product is dominated by that of T.
+            let rel = (t.rel().powi(2) + r.rel().powi(2)).sqrt();
+            let mean = t.mean * r.mean;
+            put(&mut m, "R", Some(Estimate { mean, stderr: rel * mean.abs(), samples: t.samples }));
+        }
+    }
+    if scene.wants(Observable::SpinCumulants) {
+        put(&mut m, "a02", a02);
+        put(&mut m, "a11", a11);
+    }
+    if scene.wants(Observable::Bbar) {
+        put(&mut m, "bbar", bbar);
+        put(&mut m, "b", bbar.map(|x| x.scaled(1.5)));
+    }
+    let d = e(&|b| b.d_over_de);
+    if scene.wants(Observable::Diffusion) {
+        put(&mut m, "D_over_DE", d);
+    }
+    let coefficients = a20.map(|a20| Coefficients {
+        r: r.map_or(0.0, |x| x.mean),
+        a20: a20.mean,
+        a02: a02.map_or(0.0, |x| x.mean),
+        a11: a11.map_or(0.0, |x| x.mean),
+        bbar: bbar.map_or(0.0, |x| x.mean),
+    });
+    Measured { map: m, coefficients, d_over_de: d, t }
+}
+
+fn drift_json(d: Option<Drift>) -> Value {
+    match d {
+        Some(d) => json!({ "difference": d.difference, "stderr": d.stderr, "significant": d.significant }),
+        None => Value::Null,
+    }
+}
+
+/// The state check of the window: HCS scaling state (drift of `r` and `a20`), thermostat
+/// steady state (drift of `T` and `r`).
+fn state_check(scene: &Scene, recs: &[ReplicaRecord], warnings: &mut Vec<String>) -> (String, Value) {
+    let mut m = Map::new();
+    let mut significant = false;
+    let mut add = |name: &str, d: Option<Drift>| {
+        significant |= d.is_some_and(|d| d.significant);
+        m.insert(format!("drift_{name}"), drift_json(d));
+    };
+    let spin = recs.iter().any(|r| r.batches.iter().any(|b| b.r.is_some()));
+    match scene.mode {
+        Mode::Hcs => {
+            if spin {
+                add("r", estimate::drift(recs, |b| b.r));
+            }
+            add("a20", estimate::drift(recs, |b| Some(b.a20)));
+        }
+        Mode::Thermostat => {
+            add("T", estimate::drift(recs, |b| Some(b.t)));
+            if spin {
+                add("r", estimate::drift(recs, |b| b.r));
+            }
+        }
+    }
+    let batches = recs.iter().map(|r| r.batches.len()).min().unwrap_or(0);
+    let reached = !significant && batches >= 4;
+    let key = if scene.mode == Mode::Hcs { "scaling_state" } else { "steady_state" };
+    if !reached {
+        warnings.push(format!(
+            "the {} was not reached (or not shown: {} batches per replica): the window drifts; lengthen the transient",
+            key.replace('_', " "),
+            batches
+        ));
+    }
+    m.insert("reached".into(), json!(reached));
+    m.insert(
+        "test".into(),
+        json!("second half of each replica's window minus its first half, pooled; significant if more than 3 standard errors"),
+    );
+    (key.to_string(), Value::Object(m))
+}
+
+fn series(scene: &Scene, recs: &[ReplicaRecord]) -> Value {
+    let s = estimate::mean_series(recs, scene.series_points);
+    let mut m = Map::new();
+    let col = |f: &dyn Fn(&crate::observe::SeriesPoint) -> Option<f64>| -> Option<Value> {
+        let v: Option<Vec<Value>> = s.iter().map(|p| f(p).map(finite_or_null)).collect();
+        v.filter(|v| !v.is_empty()).map(Value::Array)
+    };
+    let mut add = |k: &str, v: Option<Value>| {
+        if let Some(v) = v {
+            m.insert(k.into(), v);
+        }
+    };
+    add("tau", col(&|p| Some(p.tau)));
+    add("collisions_per_particle", col(&|p| Some(p.collisions_pp)));
+    add("log10_T", col(&|p| Some(p.log10_t + scene.temperature0.log10())));
+    add("T", col(&|p| Some(10f64.powf(p.log10_t) * scene.temperature0)));
+    add("log10_R", col(&|p| p.log10_r_temp.map(|x| x + scene.temperature0.log10())));
+    add("r", col(&|p| p.r));
+    add("a20", col(&|p| Some(p.a20)));
+    add("a02", col(&|p| p.a02));
+    add("a11", col(&|p| p.a11));
+    add("bbar", col(&|p| p.bbar));
+    let lag = estimate::mean_msd_lag(recs);
+    if !lag.is_empty() {
+        m.insert("msd_tau".into(), lag.iter().map(|x| finite_or_null(x.0)).collect());
+        m.insert("msd".into(), lag.iter().map(|x| finite_or_null(x.1)).collect());
+    }
+    Value::Object(m)
+}
+
+/// Theory of the scene, with the measured coefficients where there are any.
+pub fn theory_block(scene: &Scene, coefficients: Option<&Coefficients>) -> Value {
+    let mode = match scene.mode {
+        Mode::Hcs => TheoryMode::Hcs,
+        Mode::Thermostat => TheoryMode::Thermostat,
+    };
+    theory::block(mode, scene.eps, scene.beta, scene.q, coefficients)
+}
+
+/// The whole result file of a run.
+pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
+    let recs = &out.records;
+    let mut warnings = scene.warnings.clone();
+    let meas = measured(scene, recs);
+    let mut theory = theory_block(scene, meas.coefficients.as_ref());
+    if let (Some(noise), Some(c), Value::Object(th)) = (&out.noise, meas.coefficients.as_ref(), &mut theory) {
+        // Energy balance with the measured coefficients (eq:psi_tr), beside the measured T.
+        if let Ok(zs) = theory::closed::zeta_star(scene.eps, scene.beta, scene.q, c) {
+            if let Ok(t) = theory::closed::steady_temperature_white_noise(
+                noise.chi,
+                scene.mass,
+                scene.sigma,
+                scene.density,
+                scene.g2,
+                zs,
+            ) {
+                th.insert("T_energy_balance".into(), json!(t));
+            }
+        }
+    }
+    let (state_key, state) = state_check(scene, recs, &mut warnings);
+    let c: Vec<_> = recs.iter().map(|r| r.counters).collect();
+    let collisions: u64 = c.iter().map(|c| c.collisions).sum();
+    let candidates: u64 = c.iter().map(|c| c.candidates).sum();
+    let violations: u64 = c.iter().map(|c| c.majorant_violations).sum();
+    let steps: u64 = c.iter().map(|c| c.steps).sum();
+    if violations > 0 {
+        warnings.push(format!("the NTC majorant was exceeded {violations} times"));
+    }
+    let incomplete: Vec<String> = recs.iter().filter_map(|r| r.incomplete.clone()).chain(out.failure.clone()).collect();
+    for (name, e) in [("D_over_DE", meas.d_over_de), ("T", meas.t)] {
+        if let Some(e) = e {
+            if e.samples < 8 {
+                warnings.push(format!("{name}: only {} batch values behind the error bar; it is rough", e.samples));
+            }
+        }
+    }
+    let lag1 = estimate::lag1_correlation(recs, |b| Some(b.a20));
+    if lag1.is_some_and(|x| x > 0.3) {
+        warnings.push("batch means of a20 are correlated (lag-1 > 0.3): lengthen the batches".into());
+    }
+    let mut params = serde_json::to_value(scene).unwrap_or(Value::Null);
+    if let (Value::Object(p), Some(n)) = (&mut params, &out.noise) {
+        p.insert("chi".into(), json!(n.chi));
+        p.insert("chi_source".into(), json!(n.source));
+        if let Some(t) = n.target_temperature {
+            p.insert("target_temperature".into(), json!(t));
+        }
+        p.insert(
+            "momentum".into(),
+            json!("the mean kick is removed every step, so the total momentum stays zero"),
+        );
+    }
+    let per_particle_step = if steps > 0 { 2.0 * collisions as f64 / (scene.particles as f64 * steps as f64) } else { 0.0 };
+    let windows: Vec<f64> = c.iter().map(|c| c.window_collisions_pp).collect();
+    json!({
+        "schema": "dsmc-result/1",
+        "mode": scene.mode.name(),
+        "method": match scene.method { Method::Dsmc => "dsmc", Method::Md => "md" },
+        "complete": incomplete.is_empty(),
+        "incomplete": incomplete,
+        "version": VERSION,
+        "command": command,
+        "params": params,
+        "effects": out.effects.names(),
+        "measured": Value::Object(meas.map),
+        "error_method": format!(
+            "batch means: {} replicas x about {} batches of {} collisions per particle, pooled; stderr = sd/sqrt(batches)",
+            recs.len(),
+            recs.first().map_or(0, |r| r.batches.len()),
+            scene.batch
+        ),
+        "batch_lag1_correlation_a20": lag1.map(finite_or_null),
+        state_key: state,
+        "window": {
+            "transient_collisions_per_particle": c.first().map(|c| c.transient_collisions_pp),
+            "window_collisions_per_particle": windows,
+            "transient_tau": c.first().map(|c| c.transient_tau),
+            "window_tau": c.first().map(|c| c.window_tau),
+        },
+        "theory": theory,
+        "series": series(scene, recs),
+        "performance": {
+            "wall_s": out.wall_s,
+            "collisions": collisions,
+            "collisions_per_s": if out.wall_s > 0.0 { collisions as f64 / out.wall_s } else { 0.0 },
+            "threads": out.threads,
+            "candidates": candidates,
+            "acceptance": if candidates > 0 { collisions as f64 / candidates as f64 } else { 0.0 },
+            "majorant_violations": violations,
+            "steps": steps,
+            "collisions_per_particle_per_step": per_particle_step,
+            "bytes_per_particle": out.bytes_per_particle,
+        },
+        "warnings": warnings,
+    })
+}

@@ -1,0 +1,452 @@
+//! Scene files: what physics is in play and what the user wants to know. Parsing (serde,
+//! unknown fields rejected), flag overrides, validation, defaults, and the effects to simulate.
+
+use crate::model::Material;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// The scene that runs when no `--config` is given: the paper's point
+/// `eps = 0.9, beta = 0.9, q = 0.4` in the HCS.
+pub const DEFAULT_SCENE: &str = include_str!("../configs/paper-hcs.json");
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    Hcs,
+    Thermostat,
+}
+
+impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Hcs => "hcs",
+            Mode::Thermostat => "thermostat",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Dsmc,
+    Md,
+}
+
+/// What a scene can ask to measure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Observable {
+    /// `r` and the rotational temperature (rough spheres only).
+    Spin,
+    /// `a02`, `a11` (rough spheres only); `a20` is always measured.
+    SpinCumulants,
+    /// The spin–velocity correlation `bbar` (rough spheres only).
+    Bbar,
+    /// Mean-square displacement of tagged particles and `D/D_E`.
+    Diffusion,
+    /// Down-sampled time series in the result.
+    Series,
+}
+
+impl Observable {
+    pub const ALL: [Observable; 5] =
+        [Observable::Spin, Observable::SpinCumulants, Observable::Bbar, Observable::Diffusion, Observable::Series];
+    pub fn needs_spin(self) -> bool {
+        matches!(self, Observable::Spin | Observable::SpinCumulants | Observable::Bbar)
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Observable::Spin => "spin",
+            Observable::SpinCumulants => "spin_cumulants",
+            Observable::Bbar => "bbar",
+            Observable::Diffusion => "diffusion",
+            Observable::Series => "series",
+        }
+    }
+}
+
+/// White-noise settings: exactly one of `chi` and `temperature`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThermostatSpec {
+    /// Noise strength: velocity kicks of variance `chi^2 dt` per component (scene units).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chi: Option<f64>,
+    /// Steady temperature to reach; `chi` then follows from `m chi^2 = zeta T` (eq. `eq:psi_tr`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<f64>,
+}
+
+/// Settings of the event-driven MD (only with `"method": "md"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MdSpec {
+    /// Side of the cubic periodic box (scene length units).
+    pub box_len: f64,
+}
+
+/// A scene file as written: every field optional, unknown fields rejected.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub description: Option<String>,
+    pub mode: Option<Mode>,
+    pub method: Option<Method>,
+    pub eps: Option<f64>,
+    pub beta: Option<f64>,
+    pub q: Option<f64>,
+    pub particles: Option<u64>,
+    pub collisions_per_particle: Option<f64>,
+    pub transient: Option<f64>,
+    pub replicas: Option<u64>,
+    pub seed: Option<u64>,
+    pub threads: Option<u64>,
+    /// DSMC step (block lifetime) in collisions per particle.
+    pub dtau: Option<f64>,
+    pub block_size: Option<u64>,
+    /// Batch length for error bars, collisions per particle.
+    pub batch: Option<f64>,
+    /// Initial `R(0)/T(0)`.
+    pub r0: Option<f64>,
+    /// Initial temperature `T(0)` (scene units).
+    pub temperature0: Option<f64>,
+    pub mass: Option<f64>,
+    pub sigma: Option<f64>,
+    /// Number density (DSMC; the MD takes it from `particles / box^3`).
+    pub density: Option<f64>,
+    pub observables: Option<Vec<Observable>>,
+    pub thermostat: Option<ThermostatSpec>,
+    pub md: Option<MdSpec>,
+    /// Carry spin arrays even for smooth spheres (a test of the effect switch, not physics).
+    pub force_spin: Option<bool>,
+    pub series_points: Option<u64>,
+}
+
+/// Bad input: the field (or flag), its value and what is allowed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneError {
+    pub field: String,
+    pub value: String,
+    pub allowed: String,
+}
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}: {}", self.field, self.value, self.allowed)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+fn bad(field: &str, value: impl std::fmt::Display, allowed: &str) -> SceneError {
+    SceneError { field: field.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+}
+
+impl SceneFile {
+    /// Parses a scene; a type error names the field it happened in.
+    pub fn parse(text: &str) -> Result<SceneFile, SceneError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let msg = inner.to_string();
+            // serde names an unknown field in its message; a path "." means the top level
+            let field = if let Some(rest) = msg.strip_prefix("unknown field `") {
+                let name = rest.split('`').next().unwrap_or("?");
+                if path == "." { name.to_string() } else { format!("{path}.{name}") }
+            } else {
+                path
+            };
+            bad(&format!("scene field `{field}`"), "(as written)", &msg)
+        })
+    }
+}
+
+/// A value and where it came from, so that errors can name the flag or the scene field.
+fn origin(field: &str, flags: &BTreeMap<String, String>) -> String {
+    match flags.get(field) {
+        Some(flag) => format!("flag {flag}"),
+        None => format!("scene field `{field}`"),
+    }
+}
+
+/// The complete resolved scene: every knob with its value, recorded in every result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Scene {
+    pub description: String,
+    pub mode: Mode,
+    pub method: Method,
+    pub eps: f64,
+    pub beta: f64,
+    pub q: f64,
+    pub particles: usize,
+    pub collisions_per_particle: f64,
+    pub transient: f64,
+    pub replicas: usize,
+    pub seed: u64,
+    pub threads: Option<usize>,
+    pub dtau: f64,
+    pub block_size: usize,
+    pub batch: f64,
+    pub r0: f64,
+    pub temperature0: f64,
+    pub mass: f64,
+    pub sigma: f64,
+    pub density: f64,
+    /// Carnahan–Starling pair correlation at contact at the scene's packing fraction.
+    pub g2: f64,
+    pub observables: Vec<Observable>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thermostat: Option<ThermostatSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub md: Option<MdSpec>,
+    pub force_spin: bool,
+    pub series_points: usize,
+    /// Warnings about legal but unusual input (e.g. negative `eps`).
+    #[serde(skip)]
+    pub warnings: Vec<String>,
+}
+
+/// What the run will simulate, derived once from the scene (the `effects` of the result).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Effects {
+    pub rotation: bool,
+    pub tracers: bool,
+    pub white_noise: bool,
+    pub rescaling: bool,
+}
+
+impl Effects {
+    pub fn names(&self) -> Vec<&'static str> {
+        let mut v = vec!["collisions"];
+        if self.rotation {
+            v.push("rotation");
+        }
+        if self.tracers {
+            v.push("tracers");
+        }
+        if self.white_noise {
+            v.push("white_noise");
+        }
+        if self.rescaling {
+            v.push("rescaling");
+        }
+        v
+    }
+}
+
+fn check_range(field: &str, flags: &BTreeMap<String, String>, x: f64, ok: bool, allowed: &str) -> Result<(), SceneError> {
+    if !x.is_finite() || !ok {
+        return Err(bad(&origin(field, flags), x, allowed));
+    }
+    Ok(())
+}
+
+impl Scene {
+    /// Resolves a scene file (with flag overrides already merged in; `flags` maps each field
+    /// that a flag set to the flag's name) into a validated scene with every default filled.
+    pub fn resolve(f: &SceneFile, flags: &BTreeMap<String, String>) -> Result<Scene, SceneError> {
+        let o = |k: &str| origin(k, flags);
+        let mode = f.mode.unwrap_or(Mode::Hcs);
+        let method = f.method.unwrap_or(Method::Dsmc);
+        let eps = f.eps.unwrap_or(0.9);
+        let beta = f.beta.unwrap_or(0.9);
+        let q = f.q.unwrap_or(0.4);
+        check_range("eps", flags, eps, (-1.0..=1.0).contains(&eps), "allowed range [-1, 1]")?;
+        check_range("beta", flags, beta, (-1.0..=1.0).contains(&beta), "allowed range [-1, 1]")?;
+        check_range("q", flags, q, q > 0.0 && q <= 2.0 / 3.0 + 1e-12, "allowed range (0, 2/3]")?;
+        let mut warnings = Vec::new();
+        if eps < 0.0 {
+            warnings.push(format!(
+                "eps = {eps} < 0: negative normal restitution (reported for nanoparticles) is outside the usual model"
+            ));
+        }
+        let particles = f.particles.unwrap_or(match method {
+            Method::Dsmc => 100_000,
+            Method::Md => 8000,
+        });
+        if !(2..=2_000_000_000).contains(&particles) {
+            return Err(bad(&o("particles"), particles, "allowed range [2, 2e9]"));
+        }
+        let collisions_per_particle = f.collisions_per_particle.unwrap_or(200.0);
+        check_range(
+            "collisions_per_particle",
+            flags,
+            collisions_per_particle,
+            collisions_per_particle > 0.0 && collisions_per_particle <= 1e9,
+            "allowed range (0, 1e9]",
+        )?;
+        let transient = f.transient.unwrap_or(30.0);
+        check_range("transient", flags, transient, (0.0..=1e9).contains(&transient), "allowed range [0, 1e9]")?;
+        let replicas = f.replicas.unwrap_or(2);
+        if !(1..=100_000).contains(&replicas) {
+            return Err(bad(&o("replicas"), replicas, "allowed range [1, 100000]"));
+        }
+        let threads = f.threads;
+        if let Some(t) = threads {
+            if !(1..=1024).contains(&t) {
+                return Err(bad(&o("threads"), t, "allowed range [1, 1024]"));
+            }
+        }
+        let dtau = f.dtau.unwrap_or(1.0);
+        check_range("dtau", flags, dtau, dtau > 0.0 && dtau <= 100.0, "allowed range (0, 100] collisions per particle per step")?;
+        let block_size = f.block_size.unwrap_or(4096);
+        if !(2..=1 << 30).contains(&block_size) {
+            return Err(bad(&o("block_size"), block_size, "allowed range [2, 2^30]"));
+        }
+        let batch = f.batch.unwrap_or(10.0);
+        check_range("batch", flags, batch, batch >= dtau && batch <= 1e6, "allowed range [dtau, 1e6] collisions per particle")?;
+        if batch > collisions_per_particle {
+            return Err(bad(
+                &o("batch"),
+                batch,
+                &format!("at most collisions_per_particle = {collisions_per_particle} (the window needs at least one batch)"),
+            ));
+        }
+        let r0 = f.r0.unwrap_or(1.0);
+        check_range("r0", flags, r0, (0.0..=1e12).contains(&r0), "allowed range [0, 1e12]")?;
+        let temperature0 = f.temperature0.unwrap_or(1.0);
+        check_range("temperature0", flags, temperature0, temperature0 > 0.0 && temperature0 < 1e300, "allowed range (0, 1e300)")?;
+        let mass = f.mass.unwrap_or(1.0);
+        check_range("mass", flags, mass, mass > 0.0 && mass < 1e300, "allowed range (0, 1e300)")?;
+        let sigma = f.sigma.unwrap_or(match method {
+            Method::Dsmc => 1.0,
+            Method::Md => 2.0,
+        });
+        check_range("sigma", flags, sigma, sigma > 0.0 && sigma < 1e100, "allowed range (0, 1e100)")?;
+        let md = match (method, &f.md) {
+            (Method::Md, Some(m)) => {
+                check_range("md.box_len", flags, m.box_len, m.box_len >= 2.0 * sigma, "at least two diameters")?;
+                Some(m.clone())
+            }
+            (Method::Md, None) => Some(MdSpec { box_len: 132.0 }),
+            (Method::Dsmc, Some(_)) => {
+                return Err(bad("scene field `md`", "(present)", "only with \"method\": \"md\""));
+            }
+            (Method::Dsmc, None) => None,
+        };
+        let density = match (&md, f.density) {
+            (Some(_), Some(d)) => {
+                return Err(bad(&o("density"), d, "not with \"method\": \"md\" (the density is particles / box_len^3)"));
+            }
+            (Some(m), None) => particles as f64 / m.box_len.powi(3),
+            (None, Some(d)) => d,
+            (None, None) => 1.0 / (std::f64::consts::PI * sigma * sigma),
+        };
+        check_range("density", flags, density, density > 0.0 && density < 1e300, "allowed range (0, 1e300)")?;
+        let phi = density * std::f64::consts::PI * sigma.powi(3) / 6.0;
+        if phi >= 0.5 {
+            return Err(bad(&o("density"), density, &format!("packing fraction {phi:.3} must stay below 0.5")));
+        }
+        let g2 = (1.0 - phi / 2.0) / (1.0 - phi).powi(3);
+        let thermostat = match (mode, &f.thermostat) {
+            (Mode::Hcs, Some(_)) => {
+                return Err(bad("scene field `thermostat`", "(present)", "only with \"mode\": \"thermostat\""));
+            }
+            (Mode::Hcs, None) => None,
+            (Mode::Thermostat, t) => {
+                let t = t.clone().unwrap_or_default();
+                match (t.chi, t.temperature) {
+                    (Some(c), Some(tt)) => {
+                        return Err(bad(
+                            "scene fields `thermostat.chi` and `thermostat.temperature`",
+                            format!("{c} and {tt}"),
+                            "give one of them, not both",
+                        ));
+                    }
+                    (Some(c), None) => check_range("thermostat.chi", flags, c, c > 0.0 && c < 1e150, "allowed range (0, 1e150)")?,
+                    (None, Some(tt)) => check_range(
+                        "thermostat.temperature",
+                        flags,
+                        tt,
+                        tt > 0.0 && tt < 1e300,
+                        "allowed range (0, 1e300)",
+                    )?,
+                    (None, None) => {}
+                }
+                let mut t = t;
+                if t.chi.is_none() && t.temperature.is_none() {
+                    t.temperature = Some(temperature0);
+                }
+                Some(t)
+            }
+        };
+        let smooth = beta == -1.0;
+        let observables = match &f.observables {
+            Some(list) => {
+                let mut l = list.clone();
+                l.sort();
+                l.dedup();
+                if smooth {
+                    if let Some(x) = l.iter().find(|x| x.needs_spin()) {
+                        return Err(bad(
+                            &o("observables"),
+                            x.name(),
+                            "spin observables need rough spheres (beta > -1): smooth spheres never change their spins",
+                        ));
+                    }
+                }
+                l
+            }
+            None => Observable::ALL.iter().copied().filter(|x| !(smooth && x.needs_spin())).collect(),
+        };
+        let force_spin = f.force_spin.unwrap_or(false);
+        let series_points = f.series_points.unwrap_or(200);
+        if series_points > 1_000_000 {
+            return Err(bad(&o("series_points"), series_points, "allowed range [0, 1e6]"));
+        }
+        if method == Method::Md && mode == Mode::Thermostat {
+            return Err(bad(&o("method"), "md", "the MD engine runs the HCS only (mode hcs)"));
+        }
+        Ok(Scene {
+            description: f.description.clone().unwrap_or_default(),
+            mode,
+            method,
+            eps,
+            beta,
+            q,
+            particles: particles as usize,
+            collisions_per_particle,
+            transient,
+            replicas: replicas as usize,
+            seed: f.seed.unwrap_or(1),
+            threads: threads.map(|t| t as usize),
+            dtau,
+            block_size: block_size as usize,
+            batch,
+            r0,
+            temperature0,
+            mass,
+            sigma,
+            density,
+            g2,
+            observables,
+            thermostat,
+            md,
+            force_spin,
+            series_points: series_points as usize,
+            warnings,
+        })
+    }
+
+    pub fn material(&self) -> Material {
+        Material::new(self.eps, self.beta, self.q).expect("validated in Scene::resolve")
+    }
+
+    pub fn wants(&self, o: Observable) -> bool {
+        self.observables.contains(&o)
+    }
+
+    /// The effects to simulate: spins only for rough spheres (or when forced) and when
+    /// something needs them — for rough spheres the spins always act back on the velocities,
+    /// so they are carried even when no spin observable is asked for; tracking only for
+    /// diffusion; noise only under the thermostat; rescaling only in the HCS.
+    pub fn effects(&self) -> Effects {
+        Effects {
+            rotation: self.beta > -1.0 || self.force_spin,
+            tracers: self.wants(Observable::Diffusion),
+            white_noise: self.mode == Mode::Thermostat,
+            rescaling: self.mode == Mode::Hcs,
+        }
+    }
+}

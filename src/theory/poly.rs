@@ -1,0 +1,417 @@
+//! Exact polynomial algebra in the kinematic variables of a colliding pair and the collision parameters, integrated against Gaussian weights.
+//!
+//! A [`Poly`] is a sparse polynomial in 17 variables: 12 kinematic ones (the centre-of-mass
+//! velocity `C`, the relative velocity `g = c1 - c2`, the spins `w1`, `w2`, all reduced) and 5
+//! collision parameters (`A = (1+eps)/2`, `eta`, `nu = eta kappa`, `lambda = eta/(q kappa)`,
+//! `rho = eta/q`, with `kappa = sqrt(r/q)`). Keeping the parameters symbolic lets the heavy algebra
+//! run once per process: [`integrate`] removes the kinematic variables exactly and leaves a
+//! [`ParamPoly`] that is evaluated cheaply at every parameter point.
+//!
+//! The integrals are products of one-dimensional Gaussian moments, closed-form rationals, except
+//! for the normal relative velocity `g_z`, which carries the collision weight
+//! `Theta(-g_z) |g_z|` (the contact vector is fixed to `e = z`; see [`Measure::Collision`]).
+
+use std::collections::HashMap;
+
+/// Number of variables of a [`Poly`].
+pub const N_VARS: usize = 17;
+/// Number of kinematic variables (the first ones); the rest are parameters.
+pub const N_KIN: usize = 12;
+/// Number of parameter variables.
+pub const N_PAR: usize = N_VARS - N_KIN;
+
+/// First slot of the centre-of-mass velocity `C = (c1 + c2)/2` (x, y, z follow).
+pub const SLOT_C: usize = 0;
+/// First slot of the relative velocity `g = c1 - c2`; `SLOT_G + 2` is the normal component.
+pub const SLOT_G: usize = 3;
+/// First slot of the reduced spin of particle 1.
+pub const SLOT_W1: usize = 6;
+/// First slot of the reduced spin of particle 2.
+pub const SLOT_W2: usize = 9;
+/// Parameter `A = (1 + eps)/2`.
+pub const PAR_A: usize = 12;
+/// Parameter `eta`.
+pub const PAR_ETA: usize = 13;
+/// Parameter `nu = eta kappa`.
+pub const PAR_NU: usize = 14;
+/// Parameter `lambda = eta / (q kappa)`.
+pub const PAR_LAMBDA: usize = 15;
+/// Parameter `rho = eta / q`.
+pub const PAR_RHO: usize = 16;
+
+/// Bits per exponent in the packed monomial key: exponents up to 63, far above the degrees used.
+const BITS: u32 = 6;
+const FIELD: u128 = (1 << BITS) - 1;
+
+/// A monomial: the exponents of all variables packed into one integer, so that multiplying
+/// monomials is adding keys (no field ever reaches 64 in this engine: degrees stay below 16).
+type Key = u128;
+
+fn key_of(exps: &[u8; N_VARS]) -> Key {
+    exps.iter().enumerate().fold(0, |k, (i, &e)| k | ((e as u128) << (BITS * i as u32)))
+}
+
+fn exponent(key: Key, var: usize) -> u32 {
+    ((key >> (BITS * var as u32)) & FIELD) as u32
+}
+
+/// A sparse polynomial with `f64` coefficients; terms are sorted by key, unique and non-zero.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Poly {
+    terms: Vec<(Key, f64)>,
+}
+
+impl Poly {
+    pub fn zero() -> Self {
+        Poly { terms: Vec::new() }
+    }
+
+    pub fn constant(c: f64) -> Self {
+        Self::from_terms(vec![(0, c)])
+    }
+
+    /// The variable with index `var` (one of the `SLOT_*` + component or `PAR_*` constants).
+    pub fn var(var: usize) -> Self {
+        let mut e = [0u8; N_VARS];
+        e[var] = 1;
+        Self::from_terms(vec![(key_of(&e), 1.0)])
+    }
+
+    /// Sorts, merges equal monomials and drops zero coefficients.
+    fn from_terms(mut terms: Vec<(Key, f64)>) -> Self {
+        terms.sort_unstable_by_key(|t| t.0);
+        let mut out: Vec<(Key, f64)> = Vec::with_capacity(terms.len());
+        for (k, c) in terms {
+            match out.last_mut() {
+                Some(last) if last.0 == k => last.1 += c,
+                _ => out.push((k, c)),
+            }
+        }
+        out.retain(|t| t.1 != 0.0);
+        Poly { terms: out }
+    }
+
+    pub fn len(&self) -> usize {
+        self.terms.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.terms.is_empty()
+    }
+
+    pub fn scale(&self, s: f64) -> Poly {
+        Self::from_terms(self.terms.iter().map(|&(k, c)| (k, s * c)).collect())
+    }
+
+    pub fn add(&self, other: &Poly) -> Poly {
+        Self::from_terms(self.terms.iter().chain(other.terms.iter()).copied().collect())
+    }
+
+    pub fn sub(&self, other: &Poly) -> Poly {
+        self.add(&other.scale(-1.0))
+    }
+
+    pub fn mul(&self, other: &Poly) -> Poly {
+        let mut terms = Vec::with_capacity(self.terms.len() * other.terms.len());
+        for &(ka, ca) in &self.terms {
+            for &(kb, cb) in &other.terms {
+                terms.push((ka + kb, ca * cb));
+            }
+        }
+        Self::from_terms(terms)
+    }
+
+    /// Partial derivative with respect to variable `var`.
+    pub fn derivative(&self, var: usize) -> Poly {
+        let unit: Key = 1 << (BITS * var as u32);
+        let terms = self
+            .terms
+            .iter()
+            .filter_map(|&(k, c)| {
+                let e = exponent(k, var);
+                (e > 0).then(|| (k - unit, c * e as f64))
+            })
+            .collect();
+        Self::from_terms(terms)
+    }
+
+    /// Value at a point (all 17 variables): used by tests of the collision algebra.
+    pub fn eval(&self, x: &[f64; N_VARS]) -> f64 {
+        self.terms
+            .iter()
+            .map(|&(k, c)| (0..N_VARS).fold(c, |acc, v| acc * x[v].powi(exponent(k, v) as i32)))
+            .sum()
+    }
+}
+
+impl std::ops::Add for &Poly {
+    type Output = Poly;
+    fn add(self, rhs: &Poly) -> Poly {
+        Poly::add(self, rhs)
+    }
+}
+
+impl std::ops::Sub for &Poly {
+    type Output = Poly;
+    fn sub(self, rhs: &Poly) -> Poly {
+        Poly::sub(self, rhs)
+    }
+}
+
+impl std::ops::Mul for &Poly {
+    type Output = Poly;
+    fn mul(self, rhs: &Poly) -> Poly {
+        Poly::mul(self, rhs)
+    }
+}
+
+/// A three-vector of polynomials, for writing the collision rule as vector algebra.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct V3(pub [Poly; 3]);
+
+impl V3 {
+    /// The vector whose components are the three variables starting at `slot`.
+    pub fn slots(slot: usize) -> V3 {
+        V3([Poly::var(slot), Poly::var(slot + 1), Poly::var(slot + 2)])
+    }
+
+    pub fn zero() -> V3 {
+        V3([Poly::zero(), Poly::zero(), Poly::zero()])
+    }
+
+    pub fn add(&self, o: &V3) -> V3 {
+        V3(std::array::from_fn(|i| &self.0[i] + &o.0[i]))
+    }
+
+    pub fn sub(&self, o: &V3) -> V3 {
+        V3(std::array::from_fn(|i| &self.0[i] - &o.0[i]))
+    }
+
+    pub fn scale(&self, s: f64) -> V3 {
+        V3(std::array::from_fn(|i| self.0[i].scale(s)))
+    }
+
+    /// Every component multiplied by the scalar polynomial `p`.
+    pub fn times(&self, p: &Poly) -> V3 {
+        V3(std::array::from_fn(|i| &self.0[i] * p))
+    }
+
+    pub fn dot(&self, o: &V3) -> Poly {
+        (0..3).fold(Poly::zero(), |acc, i| &acc + &(&self.0[i] * &o.0[i]))
+    }
+
+    pub fn cross(&self, o: &V3) -> V3 {
+        let (a, b) = (&self.0, &o.0);
+        V3([
+            &(&a[1] * &b[2]) - &(&a[2] * &b[1]),
+            &(&a[2] * &b[0]) - &(&a[0] * &b[2]),
+            &(&a[0] * &b[1]) - &(&a[1] * &b[0]),
+        ])
+    }
+
+    pub fn norm2(&self) -> Poly {
+        self.dot(self)
+    }
+}
+
+/// The Gaussian weight a polynomial is integrated against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Measure {
+    /// The Maxwellian pair `pi^-6 exp(-c1^2 - c2^2 - w1^2 - w2^2)` times the collision weight
+    /// `Theta(-g.e) |g.e|`, integrated over `e` too. The integrand is rotation invariant (every
+    /// quantity is built from dot and cross products), so the `e` integral is `4 pi` times the
+    /// value at `e = z`. In `C, g`: `C ~ N(0, 1/4)`, `g ~ N(0, 1)` per component, `w ~ N(0, 1/2)`.
+    Collision,
+    /// A single Maxwellian particle `pi^-3 exp(-c^2 - w^2)`, with `c` in the `SLOT_C` slots and
+    /// `w` in the `SLOT_W1` slots (`N(0, 1/2)` per component); the other kinematic slots must
+    /// not appear (they integrate to zero).
+    Single,
+}
+
+/// `(2k-1)!!` for `k >= 0` (1 for `k = 0`).
+fn double_factorial_odd(k: u32) -> f64 {
+    (1..=k).fold(1.0, |acc, j| acc * (2 * j - 1) as f64)
+}
+
+/// `E[x^n]` of a centred normal variable with variance `var`.
+fn normal_moment(n: u32, var: f64) -> f64 {
+    if n % 2 == 1 { 0.0 } else { double_factorial_odd(n / 2) * var.powi((n / 2) as i32) }
+}
+
+/// `E[Theta(-x) |x| x^n]` of a standard normal `x`: `(-1)^n int_0^inf x^(n+1) phi(x) dx`, which is
+/// `2^j j! / sqrt(2 pi)` for `n = 2j` and `-(2j+1)!!/2` for `n = 2j+1`.
+fn half_line_moment(n: u32) -> f64 {
+    let j = n / 2;
+    if n % 2 == 0 {
+        let fact: f64 = (1..=j).map(|i| i as f64).product();
+        2f64.powi(j as i32) * fact / (2.0 * std::f64::consts::PI).sqrt()
+    } else {
+        -double_factorial_odd(j + 1) / 2.0
+    }
+}
+
+/// Largest exponent per kinematic variable the moment tables cover.
+const MAX_EXP: usize = 40;
+
+/// Per-slot one-dimensional moment tables of a measure, and the mask of slots whose odd moments
+/// vanish (used to discard most monomials with one AND).
+struct MomentTable {
+    m: [[f64; MAX_EXP + 1]; N_KIN],
+    odd_mask: Key,
+    prefactor: f64,
+}
+
+impl MomentTable {
+    fn new(measure: Measure) -> Self {
+        let mut m = [[0.0; MAX_EXP + 1]; N_KIN];
+        let mut odd_mask: Key = 0;
+        for (slot, row) in m.iter_mut().enumerate() {
+            for (n, v) in row.iter_mut().enumerate() {
+                let n = n as u32;
+                *v = match (measure, slot) {
+                    (Measure::Collision, s) if s == SLOT_G + 2 => half_line_moment(n),
+                    (Measure::Collision, s) if s < SLOT_G => normal_moment(n, 0.25),
+                    (Measure::Collision, s) if s < SLOT_W1 => normal_moment(n, 1.0),
+                    (Measure::Collision, _) => normal_moment(n, 0.5),
+                    (Measure::Single, s) if s < SLOT_G || (SLOT_W1..SLOT_W2).contains(&s) => {
+                        normal_moment(n, 0.5)
+                    }
+                    (Measure::Single, _) => f64::from(u8::from(n == 0)),
+                };
+            }
+            let symmetric = !(measure == Measure::Collision && slot == SLOT_G + 2);
+            if symmetric {
+                odd_mask |= 1 << (BITS * slot as u32);
+            }
+        }
+        let prefactor = match measure {
+            Measure::Collision => 4.0 * std::f64::consts::PI,
+            Measure::Single => 1.0,
+        };
+        MomentTable { m, odd_mask, prefactor }
+    }
+}
+
+/// A polynomial in the five collision parameters (exponents of `A, eta, nu, lambda, rho`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParamPoly {
+    pub terms: Vec<([u8; N_PAR], f64)>,
+}
+
+impl ParamPoly {
+    /// The constant part (the value when every parameter is zero), e.g. for one-particle
+    /// averages, which carry no collision parameter.
+    pub fn constant(&self) -> f64 {
+        self.terms.iter().filter(|t| t.0 == [0; N_PAR]).map(|t| t.1).sum()
+    }
+
+    /// Value at the parameters `[A, eta, nu, lambda, rho]`.
+    pub fn eval(&self, p: &[f64; N_PAR]) -> f64 {
+        self.terms
+            .iter()
+            .map(|(e, c)| (0..N_PAR).fold(*c, |acc, i| acc * p[i].powi(e[i] as i32)))
+            .sum()
+    }
+}
+
+/// `int weight(measure) * p * w`, exactly, over the kinematic variables; the parameters stay
+/// symbolic. The product `p * w` is never built: the moments of each pair of monomials are
+/// accumulated directly, most of them rejected at once by the parity mask.
+pub fn integrate(p: &Poly, w: &Poly, measure: Measure) -> ParamPoly {
+    let table = MomentTable::new(measure);
+    const KIN_BITS: u32 = BITS * N_KIN as u32;
+    let kin_mask: Key = (1 << KIN_BITS) - 1;
+    let mut acc: HashMap<Key, f64> = HashMap::new();
+    for &(kp, cp) in &p.terms {
+        for &(kw, cw) in &w.terms {
+            let k = kp + kw;
+            let kin = k & kin_mask;
+            if kin & table.odd_mask != 0 {
+                continue;
+            }
+            let mut v = cp * cw;
+            for slot in 0..N_KIN {
+                // Every slot counts, the zeroth moment too: it is 1/sqrt(2 pi), not 1, for the
+                // normal relative velocity. Degrees stay far below MAX_EXP; a larger one would
+                // be a construction error, reported as NaN rather than a wrong finite number.
+                let n = exponent(kin, slot) as usize;
+                v *= table.m[slot].get(n).copied().unwrap_or(f64::NAN);
+            }
+            if v != 0.0 {
+                *acc.entry(k >> KIN_BITS).or_insert(0.0) += v;
+            }
+        }
+    }
+    let mut terms: Vec<([u8; N_PAR], f64)> = acc
+        .into_iter()
+        .filter(|t| t.1 != 0.0)
+        .map(|(k, c)| (std::array::from_fn(|i| exponent(k, i) as u8), c * table.prefactor))
+        .collect();
+    terms.sort_by(|a, b| a.0.cmp(&b.0));
+    ParamPoly { terms }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Reference: `int_0^inf x^(n+1) exp(-x^2/2) dx / sqrt(2 pi)`, by the closed forms
+    /// `n=0: 1/sqrt(2pi)`, `n=1: 1/2`, `n=2: 2/sqrt(2pi)`, `n=3: 3/2` (signs alternate with n).
+    #[test]
+    fn half_line_moments_closed_forms() {
+        let s = (2.0 * std::f64::consts::PI).sqrt();
+        let expect = [1.0 / s, -0.5, 2.0 / s, -1.5, 8.0 / s];
+        for (n, e) in expect.iter().enumerate() {
+            assert!((half_line_moment(n as u32) - e).abs() < 1e-15, "n = {n}");
+        }
+    }
+
+    /// Single-particle Maxwellian moments: <c^2> = 3/2, <c^4> = 15/4, <c^2 w^2> = 9/4 (exact).
+    #[test]
+    fn single_particle_moments() {
+        let c = V3::slots(SLOT_C);
+        let w = V3::slots(SLOT_W1);
+        let one = Poly::constant(1.0);
+        let c2 = c.norm2();
+        let w2 = w.norm2();
+        let m = |p: &Poly| integrate(p, &one, Measure::Single).constant();
+        assert!((m(&c2) - 1.5).abs() < 1e-14);
+        assert!((m(&(&c2 * &c2)) - 3.75).abs() < 1e-14);
+        assert!((m(&(&c2 * &w2)) - 2.25).abs() < 1e-14);
+        assert!((m(&one) - 1.0).abs() < 1e-15);
+    }
+
+    /// Collision measure: the total collision rate `int Theta |g.e| = pi <|g|>`, and
+    /// `<|g|>` of a Maxwellian pair is `2 sqrt(2/pi)` in these units (chi distribution, 3 dof,
+    /// unit variance); so the integral of 1 must be `pi * 2 sqrt(2) / sqrt(pi) = 2 sqrt(2 pi)`.
+    /// Also `int Theta |g.e| (g.e)^2 = (pi/2) <|g|^3> = (pi/2) 8 sqrt(2/pi) = 4 sqrt(2 pi)`.
+    #[test]
+    fn collision_measure_closed_forms() {
+        let one = Poly::constant(1.0);
+        let s2p = (2.0 * std::f64::consts::PI).sqrt();
+        let rate = integrate(&one, &one, Measure::Collision).constant();
+        assert!((rate - 2.0 * s2p).abs() < 1e-13, "{rate}");
+        let gz = Poly::var(SLOT_G + 2);
+        let m3 = integrate(&(&gz * &gz), &one, Measure::Collision).constant();
+        assert!((m3 - 4.0 * s2p).abs() < 1e-13, "{m3}");
+        // Rotation invariance: |g|^2 averages to 3x the normal part in a full-sphere sense
+        // only for isotropic weights; here <Theta|g_z| g_x^2> = <Theta |g_z|> * 1.
+        let gx = Poly::var(SLOT_G);
+        let mx = integrate(&(&gx * &gx), &one, Measure::Collision).constant();
+        assert!((mx - rate).abs() < 1e-13);
+    }
+
+    #[test]
+    fn algebra_basics() {
+        let x = Poly::var(SLOT_C);
+        let y = Poly::var(SLOT_G);
+        let p = &(&x + &y) * &(&x - &y);
+        let q = &(&x * &x) - &(&y * &y);
+        assert_eq!(p, q);
+        assert_eq!(p.derivative(SLOT_C), x.scale(2.0));
+        let mut pt = [0.0; N_VARS];
+        pt[SLOT_C] = 3.0;
+        pt[SLOT_G] = 2.0;
+        assert_eq!(p.eval(&pt), 5.0);
+    }
+}
