@@ -1,6 +1,6 @@
 //! MD benchmark: collisions per second of the event-driven engine at the paper's density.
 //!
-//! `cargo run --release --example md_bench [collisions_per_particle] [cell_spacings...]`
+//! `cargo run --release --example md_bench [--engine-only] [collisions_per_particle] [cell_spacings...]`
 //! runs N = 8000 and N = 64000 (box scaled to keep `phi = 0.0146`), eps = 0.9, beta = 0.9,
 //! q = 0.4, one thread, and then a full `run_md` of 1000 collisions per particle (deep cooling).
 
@@ -10,6 +10,7 @@ use dsmc::model::Material;
 use std::time::Instant;
 
 fn main() {
+    let engine_only = std::env::args().any(|a| a == "--engine-only");
     let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let cpp = args.first().copied().unwrap_or(20.0);
     let spacings: Vec<f64> = if args.len() > 1 { args[1..].to_vec() } else { vec![1.0] };
@@ -43,6 +44,9 @@ fn main() {
                 eng.stats.stale as f64 / goal as f64
             );
         }
+    }
+    if engine_only {
+        return;
     }
     // the whole driver: deep cooling over 1000 collisions per particle at N = 8000
     let mut cfg = MdConfig::paper(mat, 2);

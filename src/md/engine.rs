@@ -43,6 +43,31 @@ pub struct EngineStats {
     pub stale: u64,
 }
 
+/// The hot per-particle data, one cache line: position at the particle's own time `t`,
+/// velocity, and its links in the cell list.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct Body {
+    x: V3,
+    t: f64,
+    v: V3,
+    next: u32,
+    prev: u32,
+}
+
+/// The particle's own predictions and cell.
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    coll_t: f64,
+    cross_t: f64,
+    partner: u32,
+    /// The partner's collision counter when the collision was predicted.
+    pcount: u32,
+    cc: [u32; 3],
+    /// Axis of the next crossing times 2, plus 1 when moving towards larger coordinates.
+    dir: u8,
+}
+
 /// The event-driven hard-sphere system (equal masses; the collision rule is mass-free).
 pub struct Engine {
     mat: Material,
@@ -54,28 +79,22 @@ pub struct Engine {
     m: usize,
     cw: f64,
     n: usize,
-    pos: Vec<V3>,
-    vel: Vec<V3>,
+    body: Vec<Body>,
+    slot: Vec<Slot>,
     spin: Vec<V3>,
-    /// Unwrapped displacement since the last [`Engine::reset_displacements`], at `tloc`.
-    disp: Vec<V3>,
-    tloc: Vec<f64>,
-    cc: Vec<[u32; 3]>,
+    /// Box images crossed (for unwrapped displacements) and the unwrapped position at the last
+    /// [`Engine::reset_displacements`].
+    img: Vec<[i32; 3]>,
+    origin: Vec<V3>,
     head: Vec<u32>,
-    next: Vec<u32>,
-    prev: Vec<u32>,
     count: Vec<u32>,
     last_coll: Vec<f64>,
-    coll_t: Vec<f64>,
-    partner: Vec<u32>,
-    pcount: Vec<u32>,
-    cross_t: Vec<f64>,
-    /// Axis of the next crossing times 2, plus 1 when moving towards larger coordinates.
-    cross_dir: Vec<u8>,
     tree: EventTree,
     t: f64,
     tc_dt: f64,
     v2sum: f64,
+    /// Velocities gathered for the observers (refreshed by [`Engine::velocities`]).
+    vbuf: Vec<V3>,
     pub stats: EngineStats,
 }
 
@@ -107,7 +126,7 @@ impl Engine {
         if n < 2 || n >= NONE as usize {
             return Err(MdError::BadInput { field: "particles", value: n.to_string(), allowed: "2 ..= 4e9".into() });
         }
-        if !(box_len.is_finite() && sigma > 0.0 && box_len >= 2.0 * sigma) {
+        if !(box_len.is_finite() && sigma.is_finite() && sigma > 0.0 && box_len >= 2.0 * sigma) {
             return Err(MdError::BadInput {
                 field: "box_len",
                 value: box_len.to_string(),
@@ -120,19 +139,25 @@ impl Engine {
         }
         let m = cells_per_side(box_len, sigma, cell_target);
         let cw = box_len / m as f64;
-        let mut pos = state.pos;
-        let mut cc = vec![[0u32; 3]; n];
-        for (p, c) in pos.iter_mut().zip(cc.iter_mut()) {
+        let mut body = vec![Body::default(); n];
+        let mut slot = vec![
+            Slot { coll_t: f64::INFINITY, cross_t: f64::INFINITY, partner: NONE, pcount: 0, cc: [0; 3], dir: 0 };
+            n
+        ];
+        for i in 0..n {
+            let mut p = state.pos[i];
             for k in 0..3 {
                 p[k] = p[k].rem_euclid(box_len);
                 if p[k] >= box_len {
                     p[k] = 0.0;
                 }
-                c[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
+                slot[i].cc[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
             }
+            body[i] = Body { x: p, t: 0.0, v: state.vel[i], next: NONE, prev: NONE };
         }
         let tc_mat = Material::new(1.0, -1.0, mat.q).expect("elastic smooth material is valid");
         let v2sum = state.vel.iter().map(|v| norm2(*v)).sum();
+        let origin = body.iter().map(|b| b.x).collect();
         let mut e = Engine {
             mat,
             tc_mat,
@@ -142,26 +167,19 @@ impl Engine {
             m,
             cw,
             n,
-            pos,
-            vel: state.vel,
+            body,
+            slot,
             spin: state.spin,
-            disp: vec![[0.0; 3]; n],
-            tloc: vec![0.0; n],
-            cc,
+            img: vec![[0; 3]; n],
+            origin,
             head: vec![NONE; m * m * m],
-            next: vec![NONE; n],
-            prev: vec![NONE; n],
             count: vec![0; n],
             last_coll: vec![f64::NEG_INFINITY; n],
-            coll_t: vec![f64::INFINITY; n],
-            partner: vec![NONE; n],
-            pcount: vec![0; n],
-            cross_t: vec![f64::INFINITY; n],
-            cross_dir: vec![0; n],
             tree: EventTree::new(n),
             t: 0.0,
             tc_dt,
             v2sum,
+            vbuf: Vec::new(),
             stats: EngineStats::default(),
         };
         for i in 0..n {
@@ -190,11 +208,20 @@ impl Engine {
     pub fn cells_per_side(&self) -> usize {
         self.m
     }
-    pub fn velocities(&self) -> &[V3] {
-        &self.vel
+    /// Current velocities (gathered into a buffer owned by the engine).
+    pub fn velocities(&mut self) -> &[V3] {
+        self.vbuf.clear();
+        self.vbuf.extend(self.body.iter().map(|b| b.v));
+        &self.vbuf
     }
     pub fn spins(&self) -> &[V3] {
         &self.spin
+    }
+    /// Velocities and spins together (for the moment observers).
+    pub fn velocities_and_spins(&mut self) -> (&[V3], &[V3]) {
+        self.vbuf.clear();
+        self.vbuf.extend(self.body.iter().map(|b| b.v));
+        (&self.vbuf, &self.spin)
     }
     /// `sum v^2`, kept up to date at every collision.
     pub fn v2sum(&self) -> f64 {
@@ -216,46 +243,43 @@ impl Engine {
     }
 
     fn link(&mut self, i: usize) {
-        let c = self.cell_index(self.cc[i]);
+        let c = self.cell_index(self.slot[i].cc);
         let h = self.head[c];
-        self.next[i] = h;
-        self.prev[i] = NONE;
+        self.body[i].next = h;
+        self.body[i].prev = NONE;
         if h != NONE {
-            self.prev[h as usize] = i as u32;
+            self.body[h as usize].prev = i as u32;
         }
         self.head[c] = i as u32;
     }
 
     fn unlink(&mut self, i: usize) {
-        let (p, nx) = (self.prev[i], self.next[i]);
+        let (p, nx) = (self.body[i].prev, self.body[i].next);
         if p != NONE {
-            self.next[p as usize] = nx;
+            self.body[p as usize].next = nx;
         } else {
-            let c = self.cell_index(self.cc[i]);
+            let c = self.cell_index(self.slot[i].cc);
             self.head[c] = nx;
         }
         if nx != NONE {
-            self.prev[nx as usize] = p;
+            self.body[nx as usize].prev = p;
         }
     }
 
     /// Position of `i` at the current time (not wrapped).
     #[inline(always)]
     fn pos_now(&self, i: usize) -> V3 {
-        let dt = self.t - self.tloc[i];
-        let (p, v) = (self.pos[i], self.vel[i]);
-        [p[0] + v[0] * dt, p[1] + v[1] * dt, p[2] + v[2] * dt]
+        let b = &self.body[i];
+        let dt = self.t - b.t;
+        [b.x[0] + b.v[0] * dt, b.x[1] + b.v[1] * dt, b.x[2] + b.v[2] * dt]
     }
 
     #[inline(always)]
     fn advance(&mut self, i: usize) {
-        let dt = self.t - self.tloc[i];
-        let v = self.vel[i];
-        for k in 0..3 {
-            self.pos[i][k] += v[k] * dt;
-            self.disp[i][k] += v[k] * dt;
-        }
-        self.tloc[i] = self.t;
+        let x = self.pos_now(i);
+        let b = &mut self.body[i];
+        b.x = x;
+        b.t = self.t;
     }
 
     /// Neighbour cell along one axis: index and the image shift to add to its particles.
@@ -273,19 +297,19 @@ impl Engine {
 
     /// Earliest collision of `i` (at `xi`, `vi`) with the particles of one cell (image `shift`).
     #[inline(always)]
-    fn scan_cell(&self, i: usize, xi: V3, vi: V3, cell: [u32; 3], shift: V3, best: &mut (f64, u32)) {
-        let mut j = self.head[self.cell_index(cell)];
+    fn scan_cell(&self, i: usize, xi: V3, vi: V3, cell: usize, shift: V3, best: &mut (f64, u32)) {
+        let mut j = self.head[cell];
         while j != NONE {
             let ju = j as usize;
+            let bj = &self.body[ju];
             if ju != i {
-                let dtj = self.t - self.tloc[ju];
-                let (pj, vj) = (self.pos[ju], self.vel[ju]);
+                let dtj = self.t - bj.t;
                 let r = [
-                    xi[0] - (pj[0] + vj[0] * dtj + shift[0]),
-                    xi[1] - (pj[1] + vj[1] * dtj + shift[1]),
-                    xi[2] - (pj[2] + vj[2] * dtj + shift[2]),
+                    xi[0] - (bj.x[0] + bj.v[0] * dtj + shift[0]),
+                    xi[1] - (bj.x[1] + bj.v[1] * dtj + shift[1]),
+                    xi[2] - (bj.x[2] + bj.v[2] * dtj + shift[2]),
                 ];
-                let v = sub(vi, vj);
+                let v = sub(vi, bj.v);
                 let b = dot(r, v);
                 if b < 0.0 {
                     let v2 = norm2(v);
@@ -301,32 +325,36 @@ impl Engine {
                     }
                 }
             }
-            j = self.next[ju];
+            j = bj.next;
         }
     }
 
-    /// Scans the cells at offsets `d0 x d1 x d2` (each a list of offsets) around `i`'s cell.
+    /// Scans the cells at the given offsets (per axis) around `i`'s cell.
     #[inline(always)]
     fn scan(&self, i: usize, ranges: [&[i32]; 3], best: &mut (f64, u32)) {
         let xi = self.pos_now(i);
-        let vi = self.vel[i];
-        let c = self.cc[i];
+        let vi = self.body[i].v;
+        let c = self.slot[i].cc;
         for &dz in ranges[2] {
             let (cz, sz) = self.wrap(c[2], dz);
             for &dy in ranges[1] {
                 let (cy, sy) = self.wrap(c[1], dy);
+                let row = (cz as usize * self.m + cy as usize) * self.m;
                 for &dx in ranges[0] {
                     let (cx, sx) = self.wrap(c[0], dx);
-                    self.scan_cell(i, xi, vi, [cx, cy, cz], [sx, sy, sz], best);
+                    self.scan_cell(i, xi, vi, row + cx as usize, [sx, sy, sz], best);
                 }
             }
         }
     }
 
+    #[inline(always)]
     fn store_collision(&mut self, i: usize, best: (f64, u32)) {
-        self.coll_t[i] = best.0;
-        self.partner[i] = best.1;
-        self.pcount[i] = if best.1 == NONE { 0 } else { self.count[best.1 as usize] };
+        let pc = if best.1 == NONE { 0 } else { self.count[best.1 as usize] };
+        let s = &mut self.slot[i];
+        s.coll_t = best.0;
+        s.partner = best.1;
+        s.pcount = pc;
     }
 
     /// Full collision prediction of `i` over its 27 neighbour cells.
@@ -337,32 +365,36 @@ impl Engine {
         self.store_collision(i, best);
     }
 
-    /// Next cell crossing of `i` from its current trajectory.
+    /// Next cell crossing of `i` (which must be at the current time) from its trajectory.
+    #[inline(always)]
     fn predict_crossing(&mut self, i: usize) {
-        let (p, v, c) = (self.pos[i], self.vel[i], self.cc[i]);
+        let b = self.body[i];
+        let c = self.slot[i].cc;
         let mut best = f64::INFINITY;
         let mut dir = 0u8;
         for k in 0..3 {
-            let dt = if v[k] > 0.0 {
-                ((c[k] + 1) as f64 * self.cw - p[k]) / v[k]
-            } else if v[k] < 0.0 {
-                (c[k] as f64 * self.cw - p[k]) / v[k]
+            let dt = if b.v[k] > 0.0 {
+                ((c[k] + 1) as f64 * self.cw - b.x[k]) / b.v[k]
+            } else if b.v[k] < 0.0 {
+                (c[k] as f64 * self.cw - b.x[k]) / b.v[k]
             } else {
                 f64::INFINITY
             };
             if dt < best {
                 best = dt;
-                dir = 2 * k as u8 + (v[k] > 0.0) as u8;
+                dir = 2 * k as u8 + (b.v[k] > 0.0) as u8;
             }
         }
-        // tloc is the current time here; round-off may put a particle a hair past its boundary
-        self.cross_t[i] = self.tloc[i] + best.max(0.0);
-        self.cross_dir[i] = dir;
+        // round-off may put a particle a hair past its boundary
+        let s = &mut self.slot[i];
+        s.cross_t = b.t + best.max(0.0);
+        s.dir = dir;
     }
 
     #[inline(always)]
     fn schedule(&mut self, i: usize) {
-        self.tree.update(i, self.coll_t[i].min(self.cross_t[i]));
+        let s = &self.slot[i];
+        self.tree.update(i, s.coll_t.min(s.cross_t));
     }
 
     /// Recomputes every prediction (after the state changed globally).
@@ -373,7 +405,8 @@ impl Engine {
         for i in 0..self.n {
             self.predict_collision(i);
             self.predict_crossing(i);
-            self.tree.set_key(i, self.coll_t[i].min(self.cross_t[i]));
+            let s = &self.slot[i];
+            self.tree.set_key(i, s.coll_t.min(s.cross_t));
         }
         self.tree.build();
     }
@@ -389,9 +422,10 @@ impl Engine {
     pub fn step(&mut self) -> Event {
         let (i, t) = self.tree.top();
         self.t = t;
-        if self.coll_t[i] <= self.cross_t[i] {
-            let j = self.partner[i] as usize;
-            if self.count[j] != self.pcount[i] {
+        let s = self.slot[i];
+        if s.coll_t <= s.cross_t {
+            let j = s.partner as usize;
+            if self.count[j] != s.pcount {
                 self.stats.stale += 1;
                 self.predict_collision(i);
                 self.schedule(i);
@@ -408,15 +442,20 @@ impl Engine {
     fn collide(&mut self, i: usize, j: usize) {
         self.advance(i);
         self.advance(j);
-        let mut r = sub(self.pos[i], self.pos[j]);
+        let mut r = sub(self.body[i].x, self.body[j].x);
+        // minimum image: |r| = sigma <= L/2 at contact
         for x in r.iter_mut() {
-            *x -= self.l * (*x / self.l).round();
+            if *x > 0.5 * self.l {
+                *x -= self.l;
+            } else if *x < -0.5 * self.l {
+                *x += self.l;
+            }
         }
         let d = norm2(r).sqrt();
         let e = [r[0] / d, r[1] / d, r[2] / d];
         let tc = self.t - self.last_coll[i] < self.tc_dt || self.t - self.last_coll[j] < self.tc_dt;
         let mat = if tc { &self.tc_mat } else { &self.mat };
-        let (mut vi, mut vj) = (self.vel[i], self.vel[j]);
+        let (mut vi, mut vj) = (self.body[i].v, self.body[j].v);
         let before = norm2(vi) + norm2(vj);
         if self.smooth || tc {
             collide_smooth(mat, e, &mut vi, &mut vj);
@@ -426,8 +465,8 @@ impl Engine {
             self.spin[i] = si;
             self.spin[j] = sj;
         }
-        self.vel[i] = vi;
-        self.vel[j] = vj;
+        self.body[i].v = vi;
+        self.body[j].v = vj;
         self.v2sum += norm2(vi) + norm2(vj) - before;
         self.count[i] = self.count[i].wrapping_add(1);
         self.count[j] = self.count[j].wrapping_add(1);
@@ -446,34 +485,37 @@ impl Engine {
         self.stats.crossings += 1;
         self.advance(i);
         self.unlink(i);
-        let dir = self.cross_dir[i];
+        let dir = self.slot[i].dir;
         let k = (dir / 2) as usize;
         let up = dir & 1 == 1;
-        let c = &mut self.cc[i][k];
-        if up {
-            if *c as usize + 1 == self.m {
-                *c = 0;
-                self.pos[i][k] -= self.l;
+        let c = self.slot[i].cc[k];
+        let c = if up {
+            if c as usize + 1 == self.m {
+                self.body[i].x[k] -= self.l;
+                self.img[i][k] += 1;
+                0
             } else {
-                *c += 1;
+                c + 1
             }
-        } else if *c == 0 {
-            *c = (self.m - 1) as u32;
-            self.pos[i][k] += self.l;
+        } else if c == 0 {
+            self.body[i].x[k] += self.l;
+            self.img[i][k] -= 1;
+            (self.m - 1) as u32
         } else {
-            *c -= 1;
-        }
+            c - 1
+        };
+        self.slot[i].cc[k] = c;
         self.link(i);
         self.predict_crossing(i);
         // The trajectory is unchanged: a still-valid prediction stays the best over the cells
         // already scanned, and only the slab of newly adjacent cells needs a look.
-        let p = self.partner[i];
-        if p == NONE || self.count[p as usize] == self.pcount[i] {
+        let (p, pc, ct) = (self.slot[i].partner, self.slot[i].pcount, self.slot[i].coll_t);
+        if p == NONE || self.count[p as usize] == pc {
             const ALL: [i32; 3] = [-1, 0, 1];
             let side = [if up { 1 } else { -1 }];
             let mut ranges: [&[i32]; 3] = [&ALL, &ALL, &ALL];
             ranges[k] = &side;
-            let mut best = (self.coll_t[i], p);
+            let mut best = (ct, p);
             self.scan(i, ranges, &mut best);
             if best.1 != p {
                 self.store_collision(i, best);
@@ -491,61 +533,65 @@ impl Engine {
         let t = self.t;
         for i in 0..self.n {
             self.advance(i);
-            self.tloc[i] = 0.0;
+            let b = &mut self.body[i];
+            b.t = 0.0;
             for k in 0..3 {
-                self.vel[i][k] = lambda * (self.vel[i][k] - shift[k]);
+                b.v[k] = lambda * (b.v[k] - shift[k]);
                 self.spin[i][k] *= lambda;
             }
             self.last_coll[i] = (self.last_coll[i] - t) / lambda;
         }
         self.t = 0.0;
-        self.v2sum = self.vel.iter().map(|v| norm2(*v)).sum();
+        self.v2sum = self.body.iter().map(|b| norm2(b.v)).sum();
         self.rebuild();
     }
 
-    /// Unwrapped displacement of `i` since the last reset, at the current time.
+    /// Unwrapped position of `i` now.
+    #[inline]
+    fn unwrapped(&self, i: usize) -> V3 {
+        let (p, im) = (self.pos_now(i), self.img[i]);
+        [p[0] + self.l * im[0] as f64, p[1] + self.l * im[1] as f64, p[2] + self.l * im[2] as f64]
+    }
+
+    /// Displacement of `i` since the last reset (unwrapped), now.
     #[inline]
     pub fn displacement(&self, i: usize) -> V3 {
-        let dt = self.t - self.tloc[i];
-        let (d, v) = (self.disp[i], self.vel[i]);
-        [d[0] + v[0] * dt, d[1] + v[1] * dt, d[2] + v[2] * dt]
+        sub(self.unwrapped(i), self.origin[i])
     }
 
     /// Restarts every displacement at 0 (now).
     pub fn reset_displacements(&mut self) {
         for i in 0..self.n {
-            self.advance(i);
-            self.disp[i] = [0.0; 3];
+            self.origin[i] = self.unwrapped(i);
         }
     }
 
     /// Position of `i` now, wrapped into the box.
     pub fn position(&self, i: usize) -> V3 {
-        let p = self.pos_now(i);
-        p.map(|x| x.rem_euclid(self.l))
+        self.pos_now(i).map(|x| x.rem_euclid(self.l))
     }
 
     /// Particles per cell (cells of the event engine).
     pub fn cell_occupation(&self, out: &mut Vec<u32>) {
         out.clear();
         out.resize(self.head.len(), 0);
-        for c in &self.cc {
-            out[self.cell_index(*c)] += 1;
+        for s in &self.slot {
+            out[self.cell_index(s.cc)] += 1;
         }
     }
 
     /// `sum m v^2/2 + q m s^2/2` per unit mass.
     pub fn energy(&self) -> f64 {
         let q = self.mat.q;
-        self.vel.iter().zip(&self.spin).map(|(v, s)| 0.5 * norm2(*v) + 0.5 * q * norm2(*s)).sum()
+        self.body.iter().zip(&self.spin).map(|(b, s)| 0.5 * norm2(b.v) + 0.5 * q * norm2(*s)).sum()
     }
 
     /// Total momentum per unit mass.
     pub fn momentum(&self) -> V3 {
         let mut p = [0.0; 3];
-        for v in &self.vel {
+        for b in &self.body {
             for k in 0..3 {
-                p[k] += v[k];
+                p[k] += b.v[k];
             }
         }
         p
@@ -556,7 +602,7 @@ impl Engine {
         let mut best: Option<(usize, usize, f64)> = None;
         let now: Vec<V3> = (0..self.n).map(|i| self.pos_now(i)).collect();
         for i in 0..self.n {
-            let c = self.cc[i];
+            let c = self.slot[i].cc;
             for dz in -1..=1 {
                 let (cz, _) = self.wrap(c[2], dz);
                 for dy in -1..=1 {
@@ -576,7 +622,7 @@ impl Engine {
                                     best = Some((i, ju, d));
                                 }
                             }
-                            j = self.next[ju];
+                            j = self.body[ju].next;
                         }
                     }
                 }

@@ -114,6 +114,12 @@ struct Driver<'a> {
 }
 
 impl Driver<'_> {
+    fn moments(&mut self) -> MomentSums {
+        let spin_on = self.spin_on;
+        let (v, s) = self.eng.velocities_and_spins();
+        moments(v, s, spin_on)
+    }
+
     fn t_internal(&self, m: &MomentSums) -> f64 {
         self.cfg.mass * m.snapshot(self.cfg.material.q, false).t
     }
@@ -304,7 +310,7 @@ pub fn run_md_from_state(
     };
     let mut reported = 0u64;
     let mut sample: u64 = 0;
-    let mut m = moments(d.eng.velocities(), d.eng.spins(), d.spin_on);
+    let mut m = d.moments();
     rec.series.push(d.point(&m.snapshot(q, d.spin_on)));
     loop {
         if ctl.stop.load(Ordering::Relaxed) {
@@ -320,7 +326,7 @@ pub fn run_md_from_state(
             d.rescale(&m)?;
             d.eng.reset_displacements();
             since_rescale = 0;
-            m = moments(d.eng.velocities(), d.eng.spins(), d.spin_on);
+            m = d.moments();
             batch_ln_t0 = 2.0 * d.ln_v + (d.t_internal(&m) / cfg.t0).ln();
         }
         let target = d.tau + dts;
@@ -330,7 +336,7 @@ pub fn run_md_from_state(
         res?;
         sample += 1;
         d.set_rate()?;
-        m = moments(d.eng.velocities(), d.eng.spins(), d.spin_on);
+        m = d.moments();
         let snap = m.snapshot(q, d.spin_on);
         if !(snap.t.is_finite() && snap.a20.is_finite()) {
             return Err(MdError::NonFinite { run, step: d.eng.stats.collisions, quantity: "velocity moments" });

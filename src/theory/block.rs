@@ -1,4 +1,235 @@
-//! The JSON `theory` block (placeholder while the engine is checked).
-use super::{Coefficients, TheoryMode};
-pub fn block(_mode: TheoryMode, _eps: f64, _beta: f64, _q: f64, _measured: Option<&Coefficients>) -> serde_json::Value { serde_json::Value::Null }
-pub fn grid(_mode: TheoryMode, _eps: &[f64], _beta: &[f64], _q: f64) -> Vec<serde_json::Value> { Vec::new() }
+//! The JSON `theory` block of a result: every theory value by name, with the formula it comes from and the reason for every value that is absent.
+
+use rayon::prelude::*;
+use serde_json::{json, Map, Value};
+
+use super::galerkin::{self, BASIS_NAMES};
+use super::sonine::{self, SonineSolution};
+use super::{closed, Coefficients, TheoryError, TheoryMode};
+
+/// Collects values, their formulas and the reasons for missing ones; never stores NaN or inf.
+struct Builder {
+    values: Map<String, Value>,
+    formulas: Map<String, Value>,
+    not_defined: Map<String, Value>,
+}
+
+impl Builder {
+    fn new() -> Self {
+        Builder { values: Map::new(), formulas: Map::new(), not_defined: Map::new() }
+    }
+
+    fn formula(&mut self, key: &str, formula: &str) {
+        self.formulas.insert(key.into(), formula.into());
+    }
+
+    fn missing(&mut self, key: &str, reason: String) {
+        self.not_defined.insert(key.into(), reason.into());
+    }
+
+    /// A number, or its reason under `not_defined` (non-finite values count as undefined).
+    fn number(&mut self, key: &str, formula: &str, v: Result<f64, TheoryError>) {
+        self.formula(key, formula);
+        match v {
+            Ok(x) if x.is_finite() => {
+                self.values.insert(key.into(), json!(x));
+            }
+            Ok(x) => self.missing(key, format!("non-finite value {x}")),
+            Err(e) => self.missing(key, e.to_string()),
+        }
+    }
+
+    /// An array of numbers (all finite), or its reason.
+    fn numbers(&mut self, key: &str, formula: &str, v: Result<Vec<f64>, TheoryError>) {
+        self.formula(key, formula);
+        match v {
+            Ok(xs) if xs.iter().all(|x| x.is_finite()) => {
+                self.values.insert(key.into(), json!(xs));
+            }
+            Ok(_) => self.missing(key, "non-finite value".into()),
+            Err(e) => self.missing(key, e.to_string()),
+        }
+    }
+
+    /// A Sonine solution as `{r, a20, a02, a11, b, bbar}`; spin entries of smooth spheres and
+    /// failed solutions go to `not_defined` under `key.name`.
+    fn sonine(&mut self, key: &str, formula: &str, s: &Result<SonineSolution, TheoryError>) {
+        self.formula(key, formula);
+        let spin_keys = ["r", "a02", "a11", "b", "bbar"];
+        match s {
+            Err(e) => self.missing(key, e.to_string()),
+            Ok(sol) => {
+                let mut obj = Map::new();
+                obj.insert("a20".into(), json!(sol.a20));
+                match sol.spin {
+                    Some(sp) => {
+                        let pairs = [("r", sp.r), ("a02", sp.a02), ("a11", sp.a11), ("b", sp.b), ("bbar", 2.0 * sp.b / 3.0)];
+                        for (k, v) in pairs {
+                            obj.insert(k.into(), json!(v));
+                        }
+                    }
+                    None => {
+                        for k in spin_keys {
+                            self.missing(
+                                &format!("{key}.{k}"),
+                                "smooth spheres (beta = -1): spins never change, so r and the spin \
+                                 cumulants keep their initial values"
+                                    .into(),
+                            );
+                        }
+                    }
+                }
+                self.values.insert(key.into(), Value::Object(obj));
+            }
+        }
+    }
+
+    fn finish(mut self) -> Value {
+        self.values.insert("formulas".into(), Value::Object(self.formulas));
+        self.values.insert("not_defined".into(), Value::Object(self.not_defined));
+        Value::Object(self.values)
+    }
+}
+
+/// JSON-safe number (non-finite inputs become `null`, never NaN).
+fn safe(x: f64) -> Value {
+    if x.is_finite() { json!(x) } else { Value::Null }
+}
+
+/// First-Sonine `D/D_E` of the mode with the given coefficients (`eq:D_rough` / `eq:D_termo`).
+fn d_first_sonine(mode: TheoryMode, eps: f64, beta: f64, q: f64, c: &Coefficients) -> Result<f64, TheoryError> {
+    match mode {
+        TheoryMode::Hcs => closed::d_rough(eps, beta, q, c),
+        TheoryMode::Thermostat => closed::d_thermo(eps, beta, q, c.a20),
+    }
+}
+
+/// The `theory` block for one point (see the crate docs for the keys). `measured`, when given,
+/// replaces the Sonine-theory coefficients in `D_over_DE_sonine` and `zeta_star_sonine` (the
+/// theory values are then also given as `D_over_DE_sonine_theory`, `zeta_star_sonine_theory`).
+pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Coefficients>) -> Value {
+    let mut b = Builder::new();
+    b.values.insert("mode".into(), json!(mode));
+    b.values.insert("inputs".into(), json!({ "eps": safe(eps), "beta": safe(beta), "q": safe(q) }));
+    if let Err(e) = closed::validate(eps, beta, q) {
+        b.missing("all", e.to_string());
+        return b.finish();
+    }
+    let d_first_name = match mode {
+        TheoryMode::Hcs => "eq:D_rough (first Sonine, HCS)",
+        TheoryMode::Thermostat => "eq:D_termo (first Sonine, white noise)",
+    };
+
+    b.number("eta", "eta = q(1+beta)/(2(1+q))", Ok(closed::eta(beta, q)));
+    let maxwell = galerkin::maxwell_gas(mode, eps, beta, q);
+    let r_formula = match mode {
+        TheoryMode::Hcs => "eq:r_steady: r = sqrt(1+C^2)+C (Maxwell, HCS)",
+        TheoryMode::Thermostat => "r = q(1+beta)/(1+2q-beta) (Maxwell, spin balance under white noise)",
+    };
+    let r_maxwell = match mode {
+        TheoryMode::Hcs => closed::r_maxwell_hcs(eps, beta, q),
+        TheoryMode::Thermostat => closed::r_maxwell_thermostat(beta, q),
+    };
+    b.number("r_maxwell", r_formula, r_maxwell);
+    let maxwell_d = match mode {
+        TheoryMode::Hcs => closed::d_rough_maxwell(eps, beta, q),
+        TheoryMode::Thermostat => closed::d_thermo(eps, beta, q, 0.0),
+    };
+    let maxwell_d_name = match mode {
+        TheoryMode::Hcs => "eq:D_roughMax with r_maxwell (smooth-sphere 4/(1+eps)^2 at beta = -1)",
+        TheoryMode::Thermostat => "eq:D_termo with a20 = 0",
+    };
+    b.number("D_over_DE_maxwell", maxwell_d_name, maxwell_d);
+    b.number(
+        "zeta_star_maxwell",
+        "eq:psi_tr with r_maxwell and zero cumulants",
+        maxwell.as_ref().map_err(Clone::clone).and_then(|c| closed::zeta_star(eps, beta, q, c)),
+    );
+
+    let theory = sonine::solve(mode, eps, beta, q, true);
+    let theory_b0 = sonine::solve(mode, eps, beta, q, false);
+    b.sonine("sonine", "linearised Sonine theory of r, a20, a02, a11, b (exact moment engine)", &theory);
+    b.sonine("sonine_b0", "linearised Sonine theory with b = 0", &theory_b0);
+
+    let theory_coeffs = theory.as_ref().map(SonineSolution::coefficients).map_err(Clone::clone);
+    let used = match measured {
+        Some(m) => Ok(*m),
+        None => theory_coeffs.clone(),
+    };
+    let source = if measured.is_some() { "measured" } else { "sonine" };
+    b.values.insert("coefficients_source".into(), json!(source));
+    b.number(
+        "D_over_DE_sonine",
+        &format!("{d_first_name} with the {source} coefficients"),
+        used.clone().and_then(|c| d_first_sonine(mode, eps, beta, q, &c)),
+    );
+    b.number(
+        "zeta_star_sonine",
+        &format!("eq:psi_tr with the {source} coefficients"),
+        used.and_then(|c| closed::zeta_star(eps, beta, q, &c)),
+    );
+    if measured.is_some() {
+        b.number(
+            "D_over_DE_sonine_theory",
+            &format!("{d_first_name} with the Sonine-theory coefficients"),
+            theory_coeffs.clone().and_then(|c| d_first_sonine(mode, eps, beta, q, &c)),
+        );
+        b.number(
+            "zeta_star_sonine_theory",
+            "eq:psi_tr with the Sonine-theory coefficients",
+            theory_coeffs.clone().and_then(|c| closed::zeta_star(eps, beta, q, &c)),
+        );
+    }
+
+    b.values.insert("galerkin_basis".into(), json!(BASIS_NAMES));
+    let by_basis = maxwell.and_then(|gas| galerkin::d_over_de_by_basis(mode, eps, beta, q, &gas));
+    b.number(
+        "D_over_DE_galerkin",
+        "Boltzmann-Lorentz Galerkin, 5 basis functions, Maxwellian gas at r_maxwell",
+        by_basis.clone().map(|v| v[4]),
+    );
+    b.numbers(
+        "D_over_DE_galerkin_by_basis",
+        "the same for basis sizes 1..5 (galerkin_basis order); size 1 = D_over_DE_maxwell",
+        by_basis.map(|v| v.to_vec()),
+    );
+    let by_basis_sonine =
+        theory_coeffs.and_then(|gas| galerkin::d_over_de_by_basis(mode, eps, beta, q, &gas));
+    b.number(
+        "D_over_DE_galerkin_sonine",
+        "Boltzmann-Lorentz Galerkin, 5 basis functions, gas with the Sonine-theory r and cumulants (linearised)",
+        by_basis_sonine.clone().map(|v| v[4]),
+    );
+    b.numbers(
+        "D_over_DE_galerkin_sonine_by_basis",
+        "the same for basis sizes 1..5; size 1 = D_over_DE_sonine with the Sonine-theory coefficients",
+        by_basis_sonine.map(|v| v.to_vec()),
+    );
+
+    let vne = match mode {
+        TheoryMode::Hcs => ("van Noije-Ernst a2, HCS (smooth spheres)", closed::a2_vne_hcs(eps)),
+        TheoryMode::Thermostat => ("van Noije-Ernst a2, white noise (smooth spheres)", closed::a2_vne_white_noise(eps)),
+    };
+    if beta == -1.0 {
+        b.number("a2_vne", vne.0, vne.1);
+        if mode == TheoryMode::Hcs {
+            b.values.insert(
+                "notes".into(),
+                json!(["beta = -1 is exactly smooth: spins decouple and eta = 0 removes r from \
+                        every formula. The HCS limit beta -> -1+ is singular (r ~ 1/(1+beta)^2): \
+                        D_over_DE_maxwell tends to 2/(1+eps), not 4/(1+eps)^2."]),
+            );
+        }
+    } else {
+        b.formula("a2_vne", vne.0);
+        b.missing("a2_vne", "applies to smooth spheres (beta = -1) only".into());
+    }
+    b.finish()
+}
+
+/// Theory blocks on the `eps x beta` grid at fixed `q`, `eps` outer and `beta` inner
+/// (`out[i * beta.len() + j]` is `(eps[i], beta[j])`), computed in parallel.
+pub fn grid(mode: TheoryMode, eps: &[f64], beta: &[f64], q: f64) -> Vec<Value> {
+    let points: Vec<(f64, f64)> = eps.iter().flat_map(|&e| beta.iter().map(move |&b| (e, b))).collect();
+    points.par_iter().map(|&(e, b)| block(mode, e, b, q, None)).collect()
+}

@@ -201,31 +201,34 @@ fn system(smooth: bool, with_b: bool) -> (&'static [usize], &'static [Moment]) {
     }
 }
 
-/// Solves the linear fourth-moment balances at fixed `r`; returns `X = [1, a20, a02, a11, b]`
-/// (unused cumulants zero) and the rates.
-fn cumulants_at(
-    mode: TheoryMode,
-    p: &PointRates,
-    r: f64,
-    with_b: bool,
-) -> Result<(Lin, [Lin; 6]), TheoryError> {
-    let j = p.rates_at(r);
+/// The balances at fixed `r`, solved: `X = [1, a20, a02, a11, b]` (unused cumulants zero),
+/// the rates, and the sign of the determinant of the linear system (it flips across a pole of
+/// `X(r)`).
+struct AtR {
+    x: Lin,
+    rates: [Lin; 6],
+    det_sign: f64,
+}
+
+/// Solves the linear fourth-moment balances at fixed `r`.
+fn cumulants_at(mode: TheoryMode, p: &PointRates, r: f64, with_b: bool) -> Result<AtR, TheoryError> {
+    let rates = p.rates_at(r);
     let (unknowns, balances) = system(p.smooth, with_b);
     let n = unknowns.len();
     let mut a = Vec::with_capacity(n * n);
     let mut rhs = Vec::with_capacity(n);
     for &m in balances {
-        let e = moment_balance(mode, m, &j);
+        let e = moment_balance(mode, m, &rates);
         a.extend(unknowns.iter().map(|&k| e[k]));
         rhs.push(-e[0]);
     }
-    let x = linalg::solve(a, rhs, &format!("cumulant balances at r = {r}"))?;
-    let mut full = [0.0; N_WEIGHTS];
-    full[0] = 1.0;
-    for (&k, v) in unknowns.iter().zip(x) {
-        full[k] = v;
+    let (sol, det_sign) = linalg::solve_with_det_sign(a, rhs, &format!("cumulant balances at r = {r}"))?;
+    let mut x = [0.0; N_WEIGHTS];
+    x[0] = 1.0;
+    for (&k, v) in unknowns.iter().zip(sol) {
+        x[k] = v;
     }
-    Ok((full, j))
+    Ok(AtR { x, rates, det_sign })
 }
 
 /// Spin part of a Sonine solution (absent for smooth spheres).
@@ -280,19 +283,19 @@ pub(crate) fn solve_at(
     with_b: bool,
 ) -> Result<SonineSolution, TheoryError> {
     if p.smooth {
-        let (x, _) = cumulants_at(mode, p, 1.0, with_b)?;
+        let x = cumulants_at(mode, p, 1.0, with_b)?.x;
         return check(SonineSolution { a20: x[1], spin: None });
     }
     let r0 = match mode {
         TheoryMode::Hcs => closed::r_maxwell_hcs(eps, beta, q)?,
         TheoryMode::Thermostat => closed::r_maxwell_thermostat(beta, q)?,
     };
-    let residual = |r: f64| -> Result<f64, TheoryError> {
-        let (x, j) = cumulants_at(mode, p, r, with_b)?;
-        Ok(lin_eval(&r_balance(mode, &j), &x))
+    let residual = |r: f64| -> Result<(f64, f64), TheoryError> {
+        let s = cumulants_at(mode, p, r, with_b)?;
+        Ok((lin_eval(&r_balance(mode, &s.rates), &s.x), s.det_sign))
     };
     let r = nearest_root(residual, r0)?;
-    let (x, _) = cumulants_at(mode, p, r, with_b)?;
+    let x = cumulants_at(mode, p, r, with_b)?.x;
     check(SonineSolution { a20: x[1], spin: Some(SpinPart { r, a02: x[2], a11: x[3], b: x[4] }) })
 }
 
@@ -314,30 +317,37 @@ fn check(s: SonineSolution) -> Result<SonineSolution, TheoryError> {
     Ok(s)
 }
 
-/// The root of `f` nearest to `r0` in `ln r`: the bracket grows in steps doubling from 1 %
-/// on both sides (up to a factor `e^5`), then Illinois regula falsi in `ln r` refines it.
-fn nearest_root(mut f: impl FnMut(f64) -> Result<f64, TheoryError>, r0: f64) -> Result<f64, TheoryError> {
-    let f0 = f(r0)?;
+/// The root of `f` nearest to `r0` in `ln r`. `f` returns the residual and the sign of the
+/// determinant of the linear balances: a sign change of the residual together with one of the
+/// determinant is a pole of the cumulants, not a root, and the search goes on past it. The
+/// bracket grows in steps doubling from 1 % on both sides (up to a factor `e^5`), then Illinois
+/// regula falsi in `ln r` refines it.
+fn nearest_root(
+    mut f: impl FnMut(f64) -> Result<(f64, f64), TheoryError>,
+    r0: f64,
+) -> Result<f64, TheoryError> {
+    let (f0, d0) = f(r0)?;
     if f0 == 0.0 {
         return Ok(r0);
     }
     let u0 = r0.ln();
-    // Last point examined on each side of r0: [above, below].
-    let mut last = [(u0, f0), (u0, f0)];
+    // Last point examined on each side of r0, above and below: (ln r, residual, det sign).
+    let mut last = [(u0, f0, d0), (u0, f0, d0)];
     let mut bracket = None;
     'search: for k in 0..10 {
         let h = 0.01 * f64::from(1u32 << k);
         for (side, dir) in [(0, 1.0), (1, -1.0)] {
             let u = u0 + dir * h;
-            let fu = f(u.exp())?;
+            let (fu, du) = f(u.exp())?;
             if fu == 0.0 {
                 return Ok(u.exp());
             }
-            if fu.signum() != last[side].1.signum() {
-                bracket = Some((last[side], (u, fu)));
+            let (_, fl, dl) = last[side];
+            if fu.signum() != fl.signum() && du == dl {
+                bracket = Some(((last[side].0, fl), (u, fu)));
                 break 'search;
             }
-            last[side] = (u, fu);
+            last[side] = (u, fu, du);
         }
     }
     let Some(((mut a, mut fa), (mut b, mut fb))) = bracket else {
@@ -349,7 +359,7 @@ fn nearest_root(mut f: impl FnMut(f64) -> Result<f64, TheoryError>, r0: f64) -> 
     let mut last_side = 0i8;
     for _ in 0..100 {
         let c = (a * fb - b * fa) / (fb - fa);
-        let fc = f(c.exp())?;
+        let (fc, _) = f(c.exp())?;
         if fc == 0.0 {
             return Ok(c.exp());
         }
@@ -369,7 +379,7 @@ fn nearest_root(mut f: impl FnMut(f64) -> Result<f64, TheoryError>, r0: f64) -> 
             last_side = 1;
         }
         if (b - a).abs() < 1e-13 * (1.0 + a.abs()) {
-            return Ok(((a + b) / 2.0).exp());
+            break;
         }
     }
     Ok(((a + b) / 2.0).exp())
@@ -394,13 +404,5 @@ pub fn maxwell_r_engine(mode: TheoryMode, eps: f64, beta: f64, q: f64) -> Result
     closed::validate(eps, beta, q)?;
     let p = PointRates::new(eps, beta, q);
     let zero = [1.0, 0.0, 0.0, 0.0, 0.0];
-    nearest_root(|r| Ok(lin_eval(&r_balance(mode, &p.rates_at(r)), &zero)), 1.0)
-}
-#[cfg(test)]
-mod debug_tests {
-    #[test]
-    fn print_c2() {
-        println!("{:?}", super::tables()[0].rate[0]);
-        println!("{:?}", super::tables()[1].rate[0]);
-    }
+    nearest_root(|r| Ok((lin_eval(&r_balance(mode, &p.rates_at(r)), &zero), 1.0)), 1.0)
 }

@@ -1,0 +1,107 @@
+//! The command line: exit codes, messages that name the flag or field, value and range, no
+//! result file on bad input, atomic output, and the result-file contract (check-result.py).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dsmc"))
+}
+
+fn run_in(dir: &Path, args: &[&str]) -> Output {
+    bin().current_dir(dir).args(args).output().expect("dsmc runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Every bad input: exit 2, the message has each of `needles`, and `out.json` is not written.
+fn assert_bad(args: &[&str], needles: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut all = args.to_vec();
+    all.extend_from_slice(&["--out", "out.json", "--quiet"]);
+    let o = run_in(dir.path(), &all);
+    let msg = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: exit status, stderr: {msg}");
+    for n in needles {
+        assert!(msg.contains(n), "{args:?}: message {msg:?} lacks {n:?}");
+    }
+    let left: Vec<PathBuf> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
+    assert!(left.is_empty(), "{args:?}: files left behind: {left:?}");
+}
+
+#[test]
+fn bad_flags_exit_2_naming_flag_value_and_range() {
+    assert_bad(&["--eps", "1.5"], &["--eps", "1.5", "[-1, 1]"]);
+    assert_bad(&["--eps", "-1.01"], &["--eps", "-1.01", "[-1, 1]"]);
+    assert_bad(&["--beta", "-2"], &["--beta", "-2", "[-1, 1]"]);
+    assert_bad(&["--q", "0"], &["--q", "0", "(0, 2/3]"]);
+    assert_bad(&["--q", "0.7"], &["--q", "0.7", "(0, 2/3]"]);
+    assert_bad(&["--particles", "1"], &["--particles", "1", "[2, 2e9]"]);
+    assert_bad(&["--particles", "-5"], &["--particles", "-5"]);
+    assert_bad(&["--eps", "abc"], &["--eps", "abc"]);
+    assert_bad(&["--eps", "NaN"], &["--eps", "NaN"]);
+    assert_bad(&["--beta", "inf"], &["--beta", "inf"]);
+    assert_bad(&["--mode", "cooling"], &["--mode", "cooling"]);
+    assert_bad(&["--collisions-per-particle", "0"], &["--collisions-per-particle", "0"]);
+}
+
+#[test]
+fn bad_scenes_exit_2_naming_the_field() {
+    let bad = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/bad");
+    let cases: &[(&str, &[&str])] = &[
+        ("unknown-field.json", &["colisions_per_particle", "unknown field"]),
+        ("eps-string.json", &["eps", "invalid type"]),
+        ("beta-out-of-range.json", &["beta", "1.5", "[-1, 1]"]),
+        ("huge-number.json", &["q"]),
+        ("thermostat-in-hcs.json", &["thermostat", "only with"]),
+        ("chi-and-temperature.json", &["thermostat.chi", "thermostat.temperature", "not both"]),
+        ("negative-chi.json", &["thermostat.chi", "-1", "(0, 1e150)"]),
+        ("spin-of-smooth.json", &["observables", "spin", "rough"]),
+        ("one-particle.json", &["particles", "1", "[2, 2e9]"]),
+    ];
+    for (file, needles) in cases {
+        assert_bad(&["--config", bad.join(file).to_str().unwrap()], needles);
+    }
+    assert_bad(&["--config", "/nonexistent/scene.json"], &["--config", "/nonexistent/scene.json", "cannot read"]);
+}
+
+#[test]
+fn unwritable_output_path_is_bad_input() {
+    let o = bin().args(["--out", "/nonexistent-dir/r.json", "--quiet"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--out") && stderr(&o).contains("/nonexistent-dir/r.json"));
+}
+
+#[test]
+fn a_run_writes_a_result_that_meets_the_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_in(
+        dir.path(),
+        &["--mode", "hcs", "--particles", "4000", "--transient", "5", "--collisions-per-particle", "40", "--eps", "-0.2", "--out", "r.json", "--quiet"],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(o.stdout.is_empty(), "nothing on stdout with --out");
+    let names: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    assert_eq!(names, vec!["r.json".to_string()], "only the result, no temporary file");
+    let check = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/check-result.py");
+    if check.exists() {
+        let c = Command::new("python3").arg(&check).arg(dir.path().join("r.json")).output().unwrap();
+        assert!(c.status.success(), "check-result.py: {}", String::from_utf8_lossy(&c.stdout));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(v["params"]["eps"], -0.2);
+    assert!(v["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("negative normal restitution")));
+    assert_eq!(v["params"]["seed"], 1);
+    assert_eq!(v["version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(v["effects"], serde_json::json!(["collisions", "rotation", "tracers", "rescaling"]));
+}
+
+#[test]
+fn without_out_the_result_is_the_only_thing_on_stdout() {
+    let o = bin().args(["--particles", "2000", "--transient", "2", "--collisions-per-particle", "20"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON document");
+    assert_eq!(v["schema"], "dsmc-result/1");
+}

@@ -1,0 +1,53 @@
+//! Shared helpers of the integration tests: build a scene from JSON, run it, estimate.
+#![allow(dead_code)]
+
+use dsmc::dsmc::Control;
+use dsmc::observe::estimate::{estimate, Estimate};
+use dsmc::observe::{Batch, ReplicaRecord};
+use dsmc::scene::{Scene, SceneFile};
+use std::collections::BTreeMap;
+
+pub fn scene(json: &str) -> Scene {
+    let f = SceneFile::parse(json).expect("test scene parses");
+    Scene::resolve(&f, &BTreeMap::new()).expect("test scene is valid")
+}
+
+pub fn run(s: &Scene) -> Vec<ReplicaRecord> {
+    let out = dsmc::run::run(s, &Control::default()).expect("run starts");
+    assert!(out.records.iter().all(|r| r.incomplete.is_none()), "run completed");
+    out.records
+}
+
+pub fn est(recs: &[ReplicaRecord], f: impl Fn(&Batch) -> Option<f64>) -> Estimate {
+    estimate(recs, f).expect("quantity measured")
+}
+
+/// Asserts `|measured - reference| <= k stderr + allowance`, printing everything so that a
+/// failure (or a pass) can be read in the log.
+pub fn assert_close(what: &str, m: Estimate, reference: f64, k: f64, allowance: f64) {
+    let dev = (m.mean - reference).abs();
+    let tol = k * m.stderr + allowance;
+    println!(
+        "{what}: measured {:.6} +- {:.6} ({} samples), reference {reference:.6}, |dev| = {dev:.6} = {:.2} stderr, tolerance {tol:.6}",
+        m.mean,
+        m.stderr,
+        m.samples,
+        dev / m.stderr
+    );
+    assert!(dev <= tol, "{what}: |{} - {reference}| = {dev} > {tol}", m.mean);
+}
+
+/// Asserts that two independent estimates agree within `k` combined standard errors.
+pub fn assert_agree(what: &str, a: Estimate, b: Estimate, k: f64) {
+    let se = (a.stderr.powi(2) + b.stderr.powi(2)).sqrt();
+    let dev = (a.mean - b.mean).abs();
+    println!(
+        "{what}: {:.6} +- {:.6} vs {:.6} +- {:.6}: |diff| = {dev:.6} = {:.2} combined stderr (limit {k})",
+        a.mean,
+        a.stderr,
+        b.mean,
+        b.stderr,
+        dev / se
+    );
+    assert!(dev <= k * se, "{what}: {} vs {} differ by {:.2} combined stderr", a.mean, b.mean, dev / se);
+}
