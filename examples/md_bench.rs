@@ -9,6 +9,16 @@ use dsmc::md::{random_state, run_md_with_extras, Engine, MdConfig};
 use dsmc::model::Material;
 use std::time::Instant;
 
+/// CPU seconds of this thread (utime + stime from /proc; 10 ms ticks), so that a machine
+/// shared with other jobs still gives the cost on one core.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = after.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    // fields 14 and 15 of stat; `after` starts at field 3 (the state letter is not a number)
+    if f.len() > 12 { (f[10] + f[11]) / 100.0 } else { f64::NAN }
+}
+
 fn main() {
     let engine_only = std::env::args().any(|a| a == "--engine-only");
     let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
@@ -25,17 +35,20 @@ fn main() {
             let mut eng = Engine::new(mat, cfg.sigma, cfg.box_len, target, state.clone(), 0.0).unwrap();
             let goal = (cpp * n as f64 / 2.0) as u64;
             let start = Instant::now();
+            let cpu0 = cpu_seconds();
             let mut events = 0u64;
             while eng.stats.collisions < goal {
                 eng.step();
                 events += 1;
             }
-            let s = start.elapsed().as_secs_f64();
+            let wall = start.elapsed().as_secs_f64();
+            let s = cpu_seconds() - cpu0;
             println!(
-                "N = {n:6}  cells/side = {:3} ({:.2} spacings)  {:.3} s  collisions/s = {:.3e}  events/s = {:.3e}  \
-                 ns/collision = {:.0}  crossings/collision = {:.2}  stale/collision = {:.2}",
+                "N = {n:6}  cells/side = {:3} ({:.2} spacings)  wall {:.2} s  cpu {:.2} s  per cpu-second: collisions {:.3e}  \
+                 events {:.3e}  ns/collision = {:.0}  crossings/collision = {:.2}  stale/collision = {:.2}",
                 eng.cells_per_side(),
                 k,
+                wall,
                 s,
                 goal as f64 / s,
                 events as f64 / s,
@@ -54,11 +67,13 @@ fn main() {
     cfg.window = 1000.0;
     let ctl = Control::default();
     let start = Instant::now();
+    let cpu0 = cpu_seconds();
     let (rec, ex) = run_md_with_extras(&cfg, 0, &ctl).unwrap();
-    let s = start.elapsed().as_secs_f64();
+    let wall = start.elapsed().as_secs_f64();
+    let s = cpu_seconds() - cpu0;
     let last = rec.series.last().unwrap();
     println!(
-        "run_md N = 8000, {:.0} collisions per particle: {:.2} s, collisions/s = {:.3e}, final log10(T/T0) = {:.1}, \
+        "run_md N = 8000, {:.0} collisions per particle: wall {wall:.2} s, cpu {:.2} s, collisions per cpu-second = {:.3e}, final log10(T/T0) = {:.1}, \
          homogeneous = {} (S(kmin) = {:.2}, cell variance = {:.3} vs {:.3})",
         rec.counters.window_collisions_pp,
         s,

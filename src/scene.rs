@@ -5,6 +5,9 @@ use crate::model::Material;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// Number density of the paper's MD: 8000 spheres in a cubic box of side 132.
+pub const PAPER_DENSITY: f64 = 8000.0 / (132.0 * 132.0 * 132.0);
+
 /// The scene that runs when no `--config` is given: the paper's point
 /// `eps = 0.9, beta = 0.9, q = 0.4` in the HCS.
 pub const DEFAULT_SCENE: &str = include_str!("../configs/paper-hcs.json");
@@ -288,7 +291,14 @@ impl Scene {
                 return Err(bad(&o("threads"), t, "allowed range [1, 1024]"));
             }
         }
-        let dtau = f.dtau.unwrap_or(1.0);
+        // The HCS step only sets how long cache blocks live (the collisions inside are exact in
+        // continuous time); under white noise it is also the splitting step of the kicks, whose
+        // O(dtau^2) error in T and r is below the statistical error from dtau = 0.25 on
+        // (validation/README.md).
+        let dtau = f.dtau.unwrap_or(match mode {
+            Mode::Hcs => 1.0,
+            Mode::Thermostat => 0.25,
+        });
         check_range("dtau", flags, dtau, dtau > 0.0 && dtau <= 100.0, "allowed range (0, 100] collisions per particle per step")?;
         let block_size = f.block_size.unwrap_or(4096);
         if !(2..=1 << 30).contains(&block_size) {
@@ -309,10 +319,8 @@ impl Scene {
         check_range("temperature0", flags, temperature0, temperature0 > 0.0 && temperature0 < 1e300, "allowed range (0, 1e300)")?;
         let mass = f.mass.unwrap_or(1.0);
         check_range("mass", flags, mass, mass > 0.0 && mass < 1e300, "allowed range (0, 1e300)")?;
-        let sigma = f.sigma.unwrap_or(match method {
-            Method::Dsmc => 1.0,
-            Method::Md => 2.0,
-        });
+        // Defaults of the paper's MD: sigma = 2, m = 1, 8000 spheres in a box of 132.
+        let sigma = f.sigma.unwrap_or(2.0);
         check_range("sigma", flags, sigma, sigma > 0.0 && sigma < 1e100, "allowed range (0, 1e100)")?;
         let md = match (method, &f.md) {
             (Method::Md, Some(m)) => {
@@ -331,7 +339,7 @@ impl Scene {
             }
             (Some(m), None) => particles as f64 / m.box_len.powi(3),
             (None, Some(d)) => d,
-            (None, None) => 1.0 / (std::f64::consts::PI * sigma * sigma),
+            (None, None) => PAPER_DENSITY,
         };
         check_range("density", flags, density, density > 0.0 && density < 1e300, "allowed range (0, 1e300)")?;
         let phi = density * std::f64::consts::PI * sigma.powi(3) / 6.0;

@@ -155,7 +155,22 @@ fn same_seed_same_result_whatever_the_thread_count() {
     s2.threads = Some(2);
     let mut s8 = s1.clone();
     s8.threads = Some(8);
-    let (a, b, c) = (run(&s1), run(&s2), run(&s8));
+    let clear = |mut r: Vec<dsmc::observe::ReplicaRecord>| {
+        r.iter_mut().for_each(|x| x.timing = Default::default());
+        r
+    };
+    let (a, b, c) = (clear(run(&s1)), clear(run(&s2)), clear(run(&s8)));
     assert_eq!(a, b, "1 vs 2 threads");
     assert_eq!(a, c, "1 vs 8 threads");
+}
+
+#[test]
+fn smooth_spheres_eps_09_a2_against_an_independent_dsmc() {
+    // PHYSICS.md: an independent DSMC of the HCS at eps = 0.9 gave a2 = -0.0157(3); 3 combined
+    // stderr (its 0.0003 and ours).
+    let s = scene(r#"{"eps": 0.9, "beta": -1.0, "particles": 50000, "transient": 40, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#);
+    let recs = run(&s);
+    let a2 = est(&recs, |b| Some(b.a20));
+    let combined = dsmc::observe::estimate::Estimate { stderr: (a2.stderr.powi(2) + 0.0003f64.powi(2)).sqrt(), ..a2 };
+    assert_close("a2 at eps = 0.9 vs independent DSMC", combined, -0.0157, 3.0, 0.0);
 }

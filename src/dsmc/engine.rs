@@ -293,13 +293,17 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
 
 /// Runs one replica from its initial state.
 pub fn run_replica(cfg: &DsmcConfig, replica: u64, ctl: &Control) -> ReplicaRecord {
+    let t0 = std::time::Instant::now();
     let gas = initial_gas(cfg, replica);
-    match (cfg.spin, cfg.track) {
+    let init_s = t0.elapsed().as_secs_f64();
+    let mut rec = match (cfg.spin, cfg.track) {
         (true, true) => run::<true, true>(cfg, replica, gas, ctl),
         (true, false) => run::<true, false>(cfg, replica, gas, ctl),
         (false, true) => run::<false, true>(cfg, replica, gas, ctl),
         (false, false) => run::<false, false>(cfg, replica, gas, ctl),
-    }
+    };
+    rec.timing = crate::observe::Timing { init_s, step_s: t0.elapsed().as_secs_f64() - init_s };
+    rec
 }
 
 fn simpson(ys: &[f64], h: f64) -> f64 {

@@ -43,21 +43,22 @@ pub struct EngineStats {
     pub stale: u64,
 }
 
-/// The hot per-particle data, one cache line: position at the particle's own time `t`,
-/// velocity, and its links in the cell list.
+/// The hot per-particle data, one cache line: position at the particle's own time `t` and
+/// velocity.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(64))]
 struct Body {
     x: V3,
     t: f64,
     v: V3,
-    next: u32,
-    prev: u32,
 }
 
-/// The particle's own predictions and cell.
+/// The particle's own predictions, counters and cell.
 #[derive(Clone, Copy, Debug)]
 struct Slot {
+    /// Collisions so far (the key of lazy invalidation) and the time of the last one (TC model).
+    count: u32,
+    last_coll: f64,
     coll_t: f64,
     cross_t: f64,
     partner: u32,
@@ -66,6 +67,15 @@ struct Slot {
     cc: [u32; 3],
     /// Axis of the next crossing times 2, plus 1 when moving towards larger coordinates.
     dir: u8,
+}
+
+/// Both halves of a particle in two adjacent cache lines: neighbour scans read only the first,
+/// events of the particle itself both.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(128))]
+struct Particle {
+    b: Body,
+    s: Slot,
 }
 
 /// The event-driven hard-sphere system (equal masses; the collision rule is mass-free).
@@ -79,16 +89,16 @@ pub struct Engine {
     m: usize,
     cw: f64,
     n: usize,
-    body: Vec<Body>,
-    slot: Vec<Slot>,
+    p: Vec<Particle>,
     spin: Vec<V3>,
     /// Box images crossed (for unwrapped displacements) and the unwrapped position at the last
     /// [`Engine::reset_displacements`].
     img: Vec<[i32; 3]>,
     origin: Vec<V3>,
+    /// Singly linked cell lists: the lists are short (about one particle), and the compact
+    /// `next` array stays in L1 while neighbour scans walk it.
     head: Vec<u32>,
-    count: Vec<u32>,
-    last_coll: Vec<f64>,
+    next: Vec<u32>,
     tree: EventTree,
     t: f64,
     tc_dt: f64,
@@ -139,11 +149,17 @@ impl Engine {
         }
         let m = cells_per_side(box_len, sigma, cell_target);
         let cw = box_len / m as f64;
-        let mut body = vec![Body::default(); n];
-        let mut slot = vec![
-            Slot { coll_t: f64::INFINITY, cross_t: f64::INFINITY, partner: NONE, pcount: 0, cc: [0; 3], dir: 0 };
-            n
-        ];
+        let slot = Slot {
+            count: 0,
+            last_coll: f64::NEG_INFINITY,
+            coll_t: f64::INFINITY,
+            cross_t: f64::INFINITY,
+            partner: NONE,
+            pcount: 0,
+            cc: [0; 3],
+            dir: 0,
+        };
+        let mut parts = vec![Particle { b: Body::default(), s: slot }; n];
         for i in 0..n {
             let mut p = state.pos[i];
             for k in 0..3 {
@@ -151,13 +167,13 @@ impl Engine {
                 if p[k] >= box_len {
                     p[k] = 0.0;
                 }
-                slot[i].cc[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
+                parts[i].s.cc[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
             }
-            body[i] = Body { x: p, t: 0.0, v: state.vel[i], next: NONE, prev: NONE };
+            parts[i].b = Body { x: p, t: 0.0, v: state.vel[i] };
         }
         let tc_mat = Material::new(1.0, -1.0, mat.q).expect("elastic smooth material is valid");
         let v2sum = state.vel.iter().map(|v| norm2(*v)).sum();
-        let origin = body.iter().map(|b| b.x).collect();
+        let origin = parts.iter().map(|p| p.b.x).collect();
         let mut e = Engine {
             mat,
             tc_mat,
@@ -167,14 +183,12 @@ impl Engine {
             m,
             cw,
             n,
-            body,
-            slot,
+            p: parts,
             spin: state.spin,
             img: vec![[0; 3]; n],
             origin,
             head: vec![NONE; m * m * m],
-            count: vec![0; n],
-            last_coll: vec![f64::NEG_INFINITY; n],
+            next: vec![NONE; n],
             tree: EventTree::new(n),
             t: 0.0,
             tc_dt,
@@ -211,7 +225,7 @@ impl Engine {
     /// Current velocities (gathered into a buffer owned by the engine).
     pub fn velocities(&mut self) -> &[V3] {
         self.vbuf.clear();
-        self.vbuf.extend(self.body.iter().map(|b| b.v));
+        self.vbuf.extend(self.p.iter().map(|p| p.b.v));
         &self.vbuf
     }
     pub fn spins(&self) -> &[V3] {
@@ -220,7 +234,7 @@ impl Engine {
     /// Velocities and spins together (for the moment observers).
     pub fn velocities_and_spins(&mut self) -> (&[V3], &[V3]) {
         self.vbuf.clear();
-        self.vbuf.extend(self.body.iter().map(|b| b.v));
+        self.vbuf.extend(self.p.iter().map(|p| p.b.v));
         (&self.vbuf, &self.spin)
     }
     /// `sum v^2`, kept up to date at every collision.
@@ -243,33 +257,34 @@ impl Engine {
     }
 
     fn link(&mut self, i: usize) {
-        let c = self.cell_index(self.slot[i].cc);
-        let h = self.head[c];
-        self.body[i].next = h;
-        self.body[i].prev = NONE;
-        if h != NONE {
-            self.body[h as usize].prev = i as u32;
-        }
+        let c = self.cell_index(self.p[i].s.cc);
+        self.next[i] = self.head[c];
         self.head[c] = i as u32;
     }
 
     fn unlink(&mut self, i: usize) {
-        let (p, nx) = (self.body[i].prev, self.body[i].next);
-        if p != NONE {
-            self.body[p as usize].next = nx;
-        } else {
-            let c = self.cell_index(self.slot[i].cc);
+        let c = self.cell_index(self.p[i].s.cc);
+        let nx = self.next[i];
+        if self.head[c] == i as u32 {
             self.head[c] = nx;
+            return;
         }
-        if nx != NONE {
-            self.body[nx as usize].prev = p;
+        let mut j = self.head[c];
+        while j != NONE {
+            let after = self.next[j as usize];
+            if after == i as u32 {
+                self.next[j as usize] = nx;
+                return;
+            }
+            j = after;
         }
+        debug_assert!(false, "particle {i} missing from its cell list");
     }
 
     /// Position of `i` at the current time (not wrapped).
     #[inline(always)]
     fn pos_now(&self, i: usize) -> V3 {
-        let b = &self.body[i];
+        let b = &self.p[i].b;
         let dt = self.t - b.t;
         [b.x[0] + b.v[0] * dt, b.x[1] + b.v[1] * dt, b.x[2] + b.v[2] * dt]
     }
@@ -277,7 +292,7 @@ impl Engine {
     #[inline(always)]
     fn advance(&mut self, i: usize) {
         let x = self.pos_now(i);
-        let b = &mut self.body[i];
+        let b = &mut self.p[i].b;
         b.x = x;
         b.t = self.t;
     }
@@ -301,7 +316,7 @@ impl Engine {
         let mut j = self.head[cell];
         while j != NONE {
             let ju = j as usize;
-            let bj = &self.body[ju];
+            let bj = &self.p[ju].b;
             if ju != i {
                 let dtj = self.t - bj.t;
                 let r = [
@@ -325,7 +340,7 @@ impl Engine {
                     }
                 }
             }
-            j = bj.next;
+            j = self.next[ju];
         }
     }
 
@@ -333,8 +348,8 @@ impl Engine {
     #[inline(always)]
     fn scan(&self, i: usize, ranges: [&[i32]; 3], best: &mut (f64, u32)) {
         let xi = self.pos_now(i);
-        let vi = self.body[i].v;
-        let c = self.slot[i].cc;
+        let vi = self.p[i].b.v;
+        let c = self.p[i].s.cc;
         for &dz in ranges[2] {
             let (cz, sz) = self.wrap(c[2], dz);
             for &dy in ranges[1] {
@@ -350,8 +365,8 @@ impl Engine {
 
     #[inline(always)]
     fn store_collision(&mut self, i: usize, best: (f64, u32)) {
-        let pc = if best.1 == NONE { 0 } else { self.count[best.1 as usize] };
-        let s = &mut self.slot[i];
+        let pc = if best.1 == NONE { 0 } else { self.p[best.1 as usize].s.count };
+        let s = &mut self.p[i].s;
         s.coll_t = best.0;
         s.partner = best.1;
         s.pcount = pc;
@@ -368,8 +383,8 @@ impl Engine {
     /// Next cell crossing of `i` (which must be at the current time) from its trajectory.
     #[inline(always)]
     fn predict_crossing(&mut self, i: usize) {
-        let b = self.body[i];
-        let c = self.slot[i].cc;
+        let b = self.p[i].b;
+        let c = self.p[i].s.cc;
         let mut best = f64::INFINITY;
         let mut dir = 0u8;
         for k in 0..3 {
@@ -386,14 +401,14 @@ impl Engine {
             }
         }
         // round-off may put a particle a hair past its boundary
-        let s = &mut self.slot[i];
+        let s = &mut self.p[i].s;
         s.cross_t = b.t + best.max(0.0);
         s.dir = dir;
     }
 
     #[inline(always)]
     fn schedule(&mut self, i: usize) {
-        let s = &self.slot[i];
+        let s = &self.p[i].s;
         self.tree.update(i, s.coll_t.min(s.cross_t));
     }
 
@@ -405,7 +420,7 @@ impl Engine {
         for i in 0..self.n {
             self.predict_collision(i);
             self.predict_crossing(i);
-            let s = &self.slot[i];
+            let s = &self.p[i].s;
             self.tree.set_key(i, s.coll_t.min(s.cross_t));
         }
         self.tree.build();
@@ -422,10 +437,10 @@ impl Engine {
     pub fn step(&mut self) -> Event {
         let (i, t) = self.tree.top();
         self.t = t;
-        let s = self.slot[i];
+        let s = self.p[i].s;
         if s.coll_t <= s.cross_t {
             let j = s.partner as usize;
-            if self.count[j] != s.pcount {
+            if self.p[j].s.count != s.pcount {
                 self.stats.stale += 1;
                 self.predict_collision(i);
                 self.schedule(i);
@@ -442,7 +457,7 @@ impl Engine {
     fn collide(&mut self, i: usize, j: usize) {
         self.advance(i);
         self.advance(j);
-        let mut r = sub(self.body[i].x, self.body[j].x);
+        let mut r = sub(self.p[i].b.x, self.p[j].b.x);
         // minimum image: |r| = sigma <= L/2 at contact
         for x in r.iter_mut() {
             if *x > 0.5 * self.l {
@@ -453,9 +468,9 @@ impl Engine {
         }
         let d = norm2(r).sqrt();
         let e = [r[0] / d, r[1] / d, r[2] / d];
-        let tc = self.t - self.last_coll[i] < self.tc_dt || self.t - self.last_coll[j] < self.tc_dt;
+        let tc = self.t - self.p[i].s.last_coll < self.tc_dt || self.t - self.p[j].s.last_coll < self.tc_dt;
         let mat = if tc { &self.tc_mat } else { &self.mat };
-        let (mut vi, mut vj) = (self.body[i].v, self.body[j].v);
+        let (mut vi, mut vj) = (self.p[i].b.v, self.p[j].b.v);
         let before = norm2(vi) + norm2(vj);
         if self.smooth || tc {
             collide_smooth(mat, e, &mut vi, &mut vj);
@@ -465,13 +480,13 @@ impl Engine {
             self.spin[i] = si;
             self.spin[j] = sj;
         }
-        self.body[i].v = vi;
-        self.body[j].v = vj;
+        self.p[i].b.v = vi;
+        self.p[j].b.v = vj;
         self.v2sum += norm2(vi) + norm2(vj) - before;
-        self.count[i] = self.count[i].wrapping_add(1);
-        self.count[j] = self.count[j].wrapping_add(1);
-        self.last_coll[i] = self.t;
-        self.last_coll[j] = self.t;
+        self.p[i].s.count = self.p[i].s.count.wrapping_add(1);
+        self.p[j].s.count = self.p[j].s.count.wrapping_add(1);
+        self.p[i].s.last_coll = self.t;
+        self.p[j].s.last_coll = self.t;
         self.stats.collisions += 1;
         self.stats.tc_collisions += tc as u64;
         for k in [i, j] {
@@ -485,32 +500,32 @@ impl Engine {
         self.stats.crossings += 1;
         self.advance(i);
         self.unlink(i);
-        let dir = self.slot[i].dir;
+        let dir = self.p[i].s.dir;
         let k = (dir / 2) as usize;
         let up = dir & 1 == 1;
-        let c = self.slot[i].cc[k];
+        let c = self.p[i].s.cc[k];
         let c = if up {
             if c as usize + 1 == self.m {
-                self.body[i].x[k] -= self.l;
+                self.p[i].b.x[k] -= self.l;
                 self.img[i][k] += 1;
                 0
             } else {
                 c + 1
             }
         } else if c == 0 {
-            self.body[i].x[k] += self.l;
+            self.p[i].b.x[k] += self.l;
             self.img[i][k] -= 1;
             (self.m - 1) as u32
         } else {
             c - 1
         };
-        self.slot[i].cc[k] = c;
+        self.p[i].s.cc[k] = c;
         self.link(i);
         self.predict_crossing(i);
         // The trajectory is unchanged: a still-valid prediction stays the best over the cells
         // already scanned, and only the slab of newly adjacent cells needs a look.
-        let (p, pc, ct) = (self.slot[i].partner, self.slot[i].pcount, self.slot[i].coll_t);
-        if p == NONE || self.count[p as usize] == pc {
+        let (p, pc, ct) = (self.p[i].s.partner, self.p[i].s.pcount, self.p[i].s.coll_t);
+        if p == NONE || self.p[p as usize].s.count == pc {
             const ALL: [i32; 3] = [-1, 0, 1];
             let side = [if up { 1 } else { -1 }];
             let mut ranges: [&[i32]; 3] = [&ALL, &ALL, &ALL];
@@ -533,16 +548,16 @@ impl Engine {
         let t = self.t;
         for i in 0..self.n {
             self.advance(i);
-            let b = &mut self.body[i];
+            let b = &mut self.p[i].b;
             b.t = 0.0;
             for k in 0..3 {
                 b.v[k] = lambda * (b.v[k] - shift[k]);
                 self.spin[i][k] *= lambda;
             }
-            self.last_coll[i] = (self.last_coll[i] - t) / lambda;
+            self.p[i].s.last_coll = (self.p[i].s.last_coll - t) / lambda;
         }
         self.t = 0.0;
-        self.v2sum = self.body.iter().map(|b| norm2(b.v)).sum();
+        self.v2sum = self.p.iter().map(|p| norm2(p.b.v)).sum();
         self.rebuild();
     }
 
@@ -575,23 +590,23 @@ impl Engine {
     pub fn cell_occupation(&self, out: &mut Vec<u32>) {
         out.clear();
         out.resize(self.head.len(), 0);
-        for s in &self.slot {
-            out[self.cell_index(s.cc)] += 1;
+        for p in &self.p {
+            out[self.cell_index(p.s.cc)] += 1;
         }
     }
 
     /// `sum m v^2/2 + q m s^2/2` per unit mass.
     pub fn energy(&self) -> f64 {
         let q = self.mat.q;
-        self.body.iter().zip(&self.spin).map(|(b, s)| 0.5 * norm2(b.v) + 0.5 * q * norm2(*s)).sum()
+        self.p.iter().zip(&self.spin).map(|(p, s)| 0.5 * norm2(p.b.v) + 0.5 * q * norm2(*s)).sum()
     }
 
     /// Total momentum per unit mass.
     pub fn momentum(&self) -> V3 {
         let mut p = [0.0; 3];
-        for b in &self.body {
+        for q in &self.p {
             for k in 0..3 {
-                p[k] += b.v[k];
+                p[k] += q.b.v[k];
             }
         }
         p
@@ -602,7 +617,7 @@ impl Engine {
         let mut best: Option<(usize, usize, f64)> = None;
         let now: Vec<V3> = (0..self.n).map(|i| self.pos_now(i)).collect();
         for i in 0..self.n {
-            let c = self.slot[i].cc;
+            let c = self.p[i].s.cc;
             for dz in -1..=1 {
                 let (cz, _) = self.wrap(c[2], dz);
                 for dy in -1..=1 {
@@ -622,7 +637,7 @@ impl Engine {
                                     best = Some((i, ju, d));
                                 }
                             }
-                            j = self.body[ju].next;
+                            j = self.next[ju];
                         }
                     }
                 }

@@ -7,5 +7,5 @@ mod record;
 mod sum;
 
 pub use moments::{BlockMoments, MomentSums, Rotational, Snapshot};
-pub use record::{Batch, Counters, ReplicaRecord, SeriesPoint};
+pub use record::{Batch, Counters, ReplicaRecord, SeriesPoint, Timing};
 pub use sum::Sum;

@@ -52,6 +52,15 @@ pub struct Counters {
     pub window_tau: f64,
 }
 
+/// Wall time by stage (not part of the physics: the determinism tests clear it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Building the initial state.
+    pub init_s: f64,
+    /// Stepping: mixing, kicks, collisions, observers.
+    pub step_s: f64,
+}
+
 /// Everything one replica measured.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ReplicaRecord {
@@ -60,6 +69,7 @@ pub struct ReplicaRecord {
     /// Mean `<X~^2>` against the lag in `tau` inside a segment, averaged over the window.
     pub msd_lag: Vec<(f64, f64)>,
     pub counters: Counters,
+    pub timing: Timing,
     /// Why the replica stopped early, if it did (interrupt, non-finite value, ...).
     pub incomplete: Option<String>,
 }

@@ -1,11 +1,11 @@
 //! The JSON `theory` block of a result: every theory value by name, with the formula it comes from and the reason for every value that is absent.
 
 use rayon::prelude::*;
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value, json};
 
 use super::galerkin::{self, BASIS_NAMES};
 use super::sonine::{self, SonineSolution};
-use super::{closed, Coefficients, TheoryError, TheoryMode};
+use super::{Coefficients, TheoryError, TheoryMode, closed};
 
 /// Collects values, their formulas and the reasons for missing ones; never stores NaN or inf.
 struct Builder {
@@ -16,7 +16,11 @@ struct Builder {
 
 impl Builder {
     fn new() -> Self {
-        Builder { values: Map::new(), formulas: Map::new(), not_defined: Map::new() }
+        Builder {
+            values: Map::new(),
+            formulas: Map::new(),
+            not_defined: Map::new(),
+        }
     }
 
     fn formula(&mut self, key: &str, formula: &str) {
@@ -63,7 +67,13 @@ impl Builder {
                 obj.insert("a20".into(), json!(sol.a20));
                 match sol.spin {
                     Some(sp) => {
-                        let pairs = [("r", sp.r), ("a02", sp.a02), ("a11", sp.a11), ("b", sp.b), ("bbar", 2.0 * sp.b / 3.0)];
+                        let pairs = [
+                            ("r", sp.r),
+                            ("a02", sp.a02),
+                            ("a11", sp.a11),
+                            ("b", sp.b),
+                            ("bbar", 2.0 * sp.b / 3.0),
+                        ];
                         for (k, v) in pairs {
                             obj.insert(k.into(), json!(v));
                         }
@@ -85,8 +95,10 @@ impl Builder {
     }
 
     fn finish(mut self) -> Value {
-        self.values.insert("formulas".into(), Value::Object(self.formulas));
-        self.values.insert("not_defined".into(), Value::Object(self.not_defined));
+        self.values
+            .insert("formulas".into(), Value::Object(self.formulas));
+        self.values
+            .insert("not_defined".into(), Value::Object(self.not_defined));
         Value::Object(self.values)
     }
 }
@@ -97,7 +109,13 @@ fn safe(x: f64) -> Value {
 }
 
 /// First-Sonine `D/D_E` of the mode with the given coefficients (`eq:D_rough` / `eq:D_termo`).
-fn d_first_sonine(mode: TheoryMode, eps: f64, beta: f64, q: f64, c: &Coefficients) -> Result<f64, TheoryError> {
+fn d_first_sonine(
+    mode: TheoryMode,
+    eps: f64,
+    beta: f64,
+    q: f64,
+    c: &Coefficients,
+) -> Result<f64, TheoryError> {
     match mode {
         TheoryMode::Hcs => closed::d_rough(eps, beta, q, c),
         TheoryMode::Thermostat => closed::d_thermo(eps, beta, q, c.a20),
@@ -107,10 +125,19 @@ fn d_first_sonine(mode: TheoryMode, eps: f64, beta: f64, q: f64, c: &Coefficient
 /// The `theory` block for one point (see the crate docs for the keys). `measured`, when given,
 /// replaces the Sonine-theory coefficients in `D_over_DE_sonine` and `zeta_star_sonine` (the
 /// theory values are then also given as `D_over_DE_sonine_theory`, `zeta_star_sonine_theory`).
-pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Coefficients>) -> Value {
+pub fn block(
+    mode: TheoryMode,
+    eps: f64,
+    beta: f64,
+    q: f64,
+    measured: Option<&Coefficients>,
+) -> Value {
     let mut b = Builder::new();
     b.values.insert("mode".into(), json!(mode));
-    b.values.insert("inputs".into(), json!({ "eps": safe(eps), "beta": safe(beta), "q": safe(q) }));
+    b.values.insert(
+        "inputs".into(),
+        json!({ "eps": safe(eps), "beta": safe(beta), "q": safe(q) }),
+    );
     if let Err(e) = closed::validate(eps, beta, q) {
         b.missing("all", e.to_string());
         return b.finish();
@@ -124,7 +151,9 @@ pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Co
     let maxwell = galerkin::maxwell_gas(mode, eps, beta, q);
     let r_formula = match mode {
         TheoryMode::Hcs => "eq:r_steady: r = sqrt(1+C^2)+C (Maxwell, HCS)",
-        TheoryMode::Thermostat => "r = q(1+beta)/(1+2q-beta) (Maxwell, spin balance under white noise)",
+        TheoryMode::Thermostat => {
+            "r = q(1+beta)/(1+2q-beta) (Maxwell, spin balance under white noise)"
+        }
     };
     let r_maxwell = match mode {
         TheoryMode::Hcs => closed::r_maxwell_hcs(eps, beta, q),
@@ -143,25 +172,44 @@ pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Co
     b.number(
         "zeta_star_maxwell",
         "eq:psi_tr with r_maxwell and zero cumulants",
-        maxwell.as_ref().map_err(Clone::clone).and_then(|c| closed::zeta_star(eps, beta, q, c)),
+        maxwell
+            .as_ref()
+            .map_err(Clone::clone)
+            .and_then(|c| closed::zeta_star(eps, beta, q, c)),
     );
 
     let theory = sonine::solve(mode, eps, beta, q, true);
     let theory_b0 = sonine::solve(mode, eps, beta, q, false);
-    b.sonine("sonine", "linearised Sonine theory of r, a20, a02, a11, b (exact moment engine)", &theory);
-    b.sonine("sonine_b0", "linearised Sonine theory with b = 0", &theory_b0);
+    b.sonine(
+        "sonine",
+        "linearised Sonine theory of r, a20, a02, a11, b (exact moment engine)",
+        &theory,
+    );
+    b.sonine(
+        "sonine_b0",
+        "linearised Sonine theory with b = 0",
+        &theory_b0,
+    );
 
-    let theory_coeffs = theory.as_ref().map(SonineSolution::coefficients).map_err(Clone::clone);
+    let theory_coeffs = theory
+        .as_ref()
+        .map(SonineSolution::coefficients)
+        .map_err(Clone::clone);
     let used = match measured {
         Some(m) => Ok(*m),
         None => theory_coeffs.clone(),
     };
-    let source = if measured.is_some() { "measured" } else { "sonine" };
+    let source = if measured.is_some() {
+        "measured"
+    } else {
+        "sonine"
+    };
     b.values.insert("coefficients_source".into(), json!(source));
     b.number(
         "D_over_DE_sonine",
         &format!("{d_first_name} with the {source} coefficients"),
-        used.clone().and_then(|c| d_first_sonine(mode, eps, beta, q, &c)),
+        used.clone()
+            .and_then(|c| d_first_sonine(mode, eps, beta, q, &c)),
     );
     b.number(
         "zeta_star_sonine",
@@ -172,12 +220,16 @@ pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Co
         b.number(
             "D_over_DE_sonine_theory",
             &format!("{d_first_name} with the Sonine-theory coefficients"),
-            theory_coeffs.clone().and_then(|c| d_first_sonine(mode, eps, beta, q, &c)),
+            theory_coeffs
+                .clone()
+                .and_then(|c| d_first_sonine(mode, eps, beta, q, &c)),
         );
         b.number(
             "zeta_star_sonine_theory",
             "eq:psi_tr with the Sonine-theory coefficients",
-            theory_coeffs.clone().and_then(|c| closed::zeta_star(eps, beta, q, &c)),
+            theory_coeffs
+                .clone()
+                .and_then(|c| closed::zeta_star(eps, beta, q, &c)),
         );
     }
 
@@ -207,22 +259,33 @@ pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Co
     );
 
     let vne = match mode {
-        TheoryMode::Hcs => ("van Noije-Ernst a2, HCS (smooth spheres)", closed::a2_vne_hcs(eps)),
-        TheoryMode::Thermostat => ("van Noije-Ernst a2, white noise (smooth spheres)", closed::a2_vne_white_noise(eps)),
+        TheoryMode::Hcs => (
+            "van Noije-Ernst a2, HCS (smooth spheres)",
+            closed::a2_vne_hcs(eps),
+        ),
+        TheoryMode::Thermostat => (
+            "van Noije-Ernst a2, white noise (smooth spheres)",
+            closed::a2_vne_white_noise(eps),
+        ),
     };
     if beta == -1.0 {
         b.number("a2_vne", vne.0, vne.1);
         if mode == TheoryMode::Hcs {
             b.values.insert(
                 "notes".into(),
-                json!(["beta = -1 is exactly smooth: spins decouple and eta = 0 removes r from \
+                json!([
+                    "beta = -1 is exactly smooth: spins decouple and eta = 0 removes r from \
                         every formula. The HCS limit beta -> -1+ is singular (r ~ 1/(1+beta)^2): \
-                        D_over_DE_maxwell tends to 2/(1+eps), not 4/(1+eps)^2."]),
+                        D_over_DE_maxwell tends to 2/(1+eps), not 4/(1+eps)^2."
+                ]),
             );
         }
     } else {
         b.formula("a2_vne", vne.0);
-        b.missing("a2_vne", "applies to smooth spheres (beta = -1) only".into());
+        b.missing(
+            "a2_vne",
+            "applies to smooth spheres (beta = -1) only".into(),
+        );
     }
     b.finish()
 }
@@ -230,6 +293,12 @@ pub fn block(mode: TheoryMode, eps: f64, beta: f64, q: f64, measured: Option<&Co
 /// Theory blocks on the `eps x beta` grid at fixed `q`, `eps` outer and `beta` inner
 /// (`out[i * beta.len() + j]` is `(eps[i], beta[j])`), computed in parallel.
 pub fn grid(mode: TheoryMode, eps: &[f64], beta: &[f64], q: f64) -> Vec<Value> {
-    let points: Vec<(f64, f64)> = eps.iter().flat_map(|&e| beta.iter().map(move |&b| (e, b))).collect();
-    points.par_iter().map(|&(e, b)| block(mode, e, b, q, None)).collect()
+    let points: Vec<(f64, f64)> = eps
+        .iter()
+        .flat_map(|&e| beta.iter().map(move |&b| (e, b)))
+        .collect();
+    points
+        .par_iter()
+        .map(|&(e, b)| block(mode, e, b, q, None))
+        .collect()
 }

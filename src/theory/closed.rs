@@ -10,7 +10,13 @@ use super::{Coefficients, TheoryError};
 /// Checks `eps` and `beta` in `[-1, 1]` and `q` in `(0, 2/3]` (2/3 with a rounding allowance,
 /// as in `model::Material`), all finite.
 pub fn validate(eps: f64, beta: f64, q: f64) -> Result<(), TheoryError> {
-    let bad = |name, value, allowed| Err(TheoryError::InvalidInput { name, value, allowed });
+    let bad = |name, value, allowed| {
+        Err(TheoryError::InvalidInput {
+            name,
+            value,
+            allowed,
+        })
+    };
     if !(eps.is_finite() && (-1.0..=1.0).contains(&eps)) {
         return bad("eps", eps, "[-1, 1]");
     }
@@ -23,15 +29,30 @@ pub fn validate(eps: f64, beta: f64, q: f64) -> Result<(), TheoryError> {
     Ok(())
 }
 
-fn validate_coefficients(c: &Coefficients) -> Result<(), TheoryError> {
-    let fields = [("r", c.r), ("a20", c.a20), ("a02", c.a02), ("a11", c.a11), ("bbar", c.bbar)];
+/// Checks that every coefficient is finite and `r >= 0`.
+pub fn validate_coefficients(c: &Coefficients) -> Result<(), TheoryError> {
+    let fields = [
+        ("r", c.r),
+        ("a20", c.a20),
+        ("a02", c.a02),
+        ("a11", c.a11),
+        ("bbar", c.bbar),
+    ];
     for (name, value) in fields {
         if !value.is_finite() {
-            return Err(TheoryError::InvalidInput { name, value, allowed: "finite" });
+            return Err(TheoryError::InvalidInput {
+                name,
+                value,
+                allowed: "finite",
+            });
         }
     }
     if c.r < 0.0 {
-        return Err(TheoryError::InvalidInput { name: "r", value: c.r, allowed: "[0, inf)" });
+        return Err(TheoryError::InvalidInput {
+            name: "r",
+            value: c.r,
+            allowed: "[0, inf)",
+        });
     }
     Ok(())
 }
@@ -40,7 +61,11 @@ fn positive(name: &'static str, value: f64) -> Result<f64, TheoryError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(TheoryError::InvalidInput { name, value, allowed: "(0, inf)" })
+        Err(TheoryError::InvalidInput {
+            name,
+            value,
+            allowed: "(0, inf)",
+        })
     }
 }
 
@@ -52,22 +77,36 @@ pub fn eta(beta: f64, q: f64) -> f64 {
 /// Carnahan–Starling contact value `g2 = (1 - phi/2) / (1 - phi)^3`, `phi` in `[0, 1)`.
 pub fn g2_carnahan_starling(phi: f64) -> Result<f64, TheoryError> {
     if !(phi.is_finite() && (0.0..1.0).contains(&phi)) {
-        return Err(TheoryError::InvalidInput { name: "phi", value: phi, allowed: "[0, 1)" });
+        return Err(TheoryError::InvalidInput {
+            name: "phi",
+            value: phi,
+            allowed: "[0, 1)",
+        });
     }
     Ok((1.0 - 0.5 * phi) / (1.0 - phi).powi(3))
 }
 
 /// The paper's mean collision time: `1/tau_c = 4 sqrt(pi) g2 sigma^2 n sqrt(T/m)`.
 pub fn tau_c(m: f64, sigma: f64, n: f64, g2: f64, t: f64) -> Result<f64, TheoryError> {
-    let (m, sigma, n, g2, t) =
-        (positive("m", m)?, positive("sigma", sigma)?, positive("n", n)?, positive("g2", g2)?, positive("T", t)?);
+    let (m, sigma, n, g2, t) = (
+        positive("m", m)?,
+        positive("sigma", sigma)?,
+        positive("n", n)?,
+        positive("g2", g2)?,
+        positive("T", t)?,
+    );
     Ok(1.0 / (4.0 * std::f64::consts::PI.sqrt() * g2 * sigma * sigma * n * (t / m).sqrt()))
 }
 
 /// Enskog time (eq. `eq:tau_E`): `1/tau_E = (8/3) g2 sigma^2 n sqrt(pi T / m)`.
 pub fn tau_e(m: f64, sigma: f64, n: f64, g2: f64, t: f64) -> Result<f64, TheoryError> {
-    let (m, sigma, n, g2, t) =
-        (positive("m", m)?, positive("sigma", sigma)?, positive("n", n)?, positive("g2", g2)?, positive("T", t)?);
+    let (m, sigma, n, g2, t) = (
+        positive("m", m)?,
+        positive("sigma", sigma)?,
+        positive("n", n)?,
+        positive("g2", g2)?,
+        positive("T", t)?,
+    );
     Ok(3.0 / (8.0 * g2 * sigma * sigma * n * (std::f64::consts::PI * t / m).sqrt()))
 }
 
@@ -102,8 +141,16 @@ pub fn r_maxwell_hcs(eps: f64, beta: f64, q: f64) -> Result<f64, TheoryError> {
     if !c.is_finite() {
         return Err(not_defined());
     }
-    let r = if c >= 0.0 { 1f64.hypot(c) + c } else { 1.0 / (1f64.hypot(c) - c) };
-    if r.is_finite() && r > 0.0 { Ok(r) } else { Err(not_defined()) }
+    let r = if c >= 0.0 {
+        1f64.hypot(c) + c
+    } else {
+        1.0 / (1f64.hypot(c) - c)
+    };
+    if r.is_finite() && r > 0.0 {
+        Ok(r)
+    } else {
+        Err(not_defined())
+    }
 }
 
 /// Maxwell-approximation temperature ratio under the white-noise thermostat,
@@ -136,8 +183,10 @@ pub fn zeta_star(eps: f64, beta: f64, q: f64, c: &Coefficients) -> Result<f64, T
     validate(eps, beta, q)?;
     validate_coefficients(c)?;
     let e = eta(beta, q);
-    Ok(((1.0 - eps * eps) / 4.0 + e * (1.0 - e)) * (1.0 + 3.0 * c.a20 / 16.0)
-        - spin_factor(c) * e * e / q * c.r)
+    Ok(
+        ((1.0 - eps * eps) / 4.0 + e * (1.0 - e)) * (1.0 + 3.0 * c.a20 / 16.0)
+            - spin_factor(c) * e * e / q * c.r,
+    )
 }
 
 /// `1 - a20/16 + a11/4 - bbar/8`, the correction of the translation-to-spin term.
@@ -149,7 +198,9 @@ fn inverse_of(denominator: f64, what: &str) -> Result<f64, TheoryError> {
     if denominator.is_finite() && denominator > 0.0 {
         Ok(1.0 / denominator)
     } else {
-        Err(TheoryError::Singular { what: format!("{what}: denominator {denominator} is not positive") })
+        Err(TheoryError::Singular {
+            what: format!("{what}: denominator {denominator} is not positive"),
+        })
     }
 }
 
@@ -172,18 +223,32 @@ pub fn d_rough(eps: f64, beta: f64, q: f64, c: &Coefficients) -> Result<f64, The
 /// `r ~ 1/(1+beta)^2`), so `D/D_E -> 2/(1+eps)`, not `4/(1+eps)^2`.
 pub fn d_rough_maxwell(eps: f64, beta: f64, q: f64) -> Result<f64, TheoryError> {
     validate(eps, beta, q)?;
-    let r = if beta == -1.0 { 0.0 } else { r_maxwell_hcs(eps, beta, q)? };
+    let r = if beta == -1.0 {
+        0.0
+    } else {
+        r_maxwell_hcs(eps, beta, q)?
+    };
     let e = eta(beta, q);
-    inverse_of((1.0 + eps).powi(2) / 4.0 + e * e * (1.0 + r / q), "eq:D_roughMax")
+    inverse_of(
+        (1.0 + eps).powi(2) / 4.0 + e * e * (1.0 + r / q),
+        "eq:D_roughMax",
+    )
 }
 
 /// White-noise thermostat, eq. `eq:D_termo`: `D/D_E = 1 / [ (1 + 3 a20/16)((1+eps)/2 + eta) ]`.
 pub fn d_thermo(eps: f64, beta: f64, q: f64, a20: f64) -> Result<f64, TheoryError> {
     validate(eps, beta, q)?;
     if !a20.is_finite() {
-        return Err(TheoryError::InvalidInput { name: "a20", value: a20, allowed: "finite" });
+        return Err(TheoryError::InvalidInput {
+            name: "a20",
+            value: a20,
+            allowed: "finite",
+        });
     }
-    inverse_of((1.0 + 3.0 * a20 / 16.0) * ((1.0 + eps) / 2.0 + eta(beta, q)), "eq:D_termo")
+    inverse_of(
+        (1.0 + 3.0 * a20 / 16.0) * ((1.0 + eps) / 2.0 + eta(beta, q)),
+        "eq:D_termo",
+    )
 }
 
 fn validate_eps(eps: f64) -> Result<(), TheoryError> {
@@ -218,8 +283,13 @@ pub fn steady_temperature_white_noise(
     g2: f64,
     zeta_star: f64,
 ) -> Result<f64, TheoryError> {
-    let (chi, m, sigma, n, g2) =
-        (positive("chi", chi)?, positive("m", m)?, positive("sigma", sigma)?, positive("n", n)?, positive("g2", g2)?);
+    let (chi, m, sigma, n, g2) = (
+        positive("chi", chi)?,
+        positive("m", m)?,
+        positive("sigma", sigma)?,
+        positive("n", n)?,
+        positive("g2", g2)?,
+    );
     check_cooling(zeta_star)?;
     let t32 = 3.0 * m.powf(1.5) * chi * chi
         / (16.0 * std::f64::consts::PI.sqrt() * zeta_star * g2 * sigma * sigma * n);
@@ -243,7 +313,11 @@ pub fn chi_for_temperature(
 
 fn check_cooling(zeta_star: f64) -> Result<(), TheoryError> {
     if !zeta_star.is_finite() {
-        return Err(TheoryError::InvalidInput { name: "zeta_star", value: zeta_star, allowed: "finite" });
+        return Err(TheoryError::InvalidInput {
+            name: "zeta_star",
+            value: zeta_star,
+            allowed: "finite",
+        });
     }
     if zeta_star <= 0.0 {
         return Err(TheoryError::NotDefined {

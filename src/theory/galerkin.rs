@@ -26,12 +26,12 @@
 use std::sync::OnceLock;
 
 use super::moments::{
-    collision_integrals, pair_after, pair_before, pair_weights, single_averages, single_weights,
-    KappaPoly, PointParams, N_WEIGHTS,
+    KappaPoly, PointParams, collision_integrals, pair_after, pair_before, pair_weights,
+    single_averages, single_weights,
 };
-use super::poly::{ParamPoly, Poly, V3, SLOT_C, SLOT_W1};
-use super::sonine::{energy_rates, lin_eval, lin_mul, Lin, PointRates};
-use super::{closed, linalg, Coefficients, TheoryError, TheoryMode};
+use super::poly::{ParamPoly, Poly, SLOT_C, SLOT_W1, V3};
+use super::sonine::{Lin, PointRates, energy_rates, lin_eval, lin_mul};
+use super::{Coefficients, TheoryError, TheoryMode, closed, linalg};
 
 /// Size of the full basis.
 pub const MAX_BASIS: usize = 5;
@@ -79,19 +79,27 @@ fn tables() -> &'static Tables {
         let pw = pair_weights(&before);
         let sw = single_weights();
         let (c, w) = (V3::slots(SLOT_C), V3::slots(SLOT_W1));
-        let test: Vec<V3> = (0..MAX_BASIS).map(|a| basis(a, &before.c1, &before.w1)).collect();
+        let test: Vec<V3> = (0..MAX_BASIS)
+            .map(|a| basis(a, &before.c1, &before.w1))
+            .collect();
         let delta: Vec<V3> = (0..MAX_BASIS)
             .map(|b| basis(b, &after.c1, &after.w1).sub(&test[b]))
             .collect();
         let collision = (0..MAX_BASIS)
-            .map(|a| (0..MAX_BASIS).map(|b| collision_integrals(&test[a].dot(&delta[b]), &pw)).collect())
+            .map(|a| {
+                (0..MAX_BASIS)
+                    .map(|b| collision_integrals(&test[a].dot(&delta[b]), &pw))
+                    .collect()
+            })
             .collect();
         let single: Vec<V3> = (0..MAX_BASIS).map(|a| basis(a, &c, &w)).collect();
         let lap: Vec<V3> = single
             .iter()
             .map(|v| {
                 V3(std::array::from_fn(|k| {
-                    (0..3).fold(Poly::zero(), |acc, i| &acc + &v.0[k].derivative(SLOT_C + i).derivative(SLOT_C + i))
+                    (0..3).fold(Poly::zero(), |acc, i| {
+                        &acc + &v.0[k].derivative(SLOT_C + i).derivative(SLOT_C + i)
+                    })
                 }))
             })
             .collect();
@@ -111,41 +119,48 @@ struct System {
     rhs: [f64; MAX_BASIS],
 }
 
-fn system(mode: TheoryMode, eps: f64, beta: f64, q: f64, gas: &Coefficients) -> Result<System, TheoryError> {
+fn system(
+    mode: TheoryMode,
+    eps: f64,
+    beta: f64,
+    q: f64,
+    gas: &Coefficients,
+) -> Result<System, TheoryError> {
     closed::validate(eps, beta, q)?;
     let at = PointParams::new(eps, beta, q);
     let smooth = at.eta == 0.0;
-    let fields = [("r", gas.r), ("a20", gas.a20), ("a02", gas.a02), ("a11", gas.a11), ("bbar", gas.bbar)];
-    for (name, value) in fields {
-        if !value.is_finite() {
-            return Err(TheoryError::InvalidInput { name, value, allowed: "finite" });
-        }
-    }
+    closed::validate_coefficients(gas)?;
     if !smooth && gas.r <= 0.0 {
-        return Err(TheoryError::InvalidInput { name: "r", value: gas.r, allowed: "(0, inf)" });
+        return Err(TheoryError::InvalidInput {
+            name: "r",
+            value: gas.r,
+            allowed: "(0, inf)",
+        });
     }
     let r = if smooth { 1.0 } else { gas.r };
     let kappa = (r / q).sqrt();
     let x: Lin = [1.0, gas.a20, gas.a02, gas.a11, 1.5 * gas.bbar];
     let t = tables();
     let (jc2, jw2) = energy_rates(&PointRates::new(eps, beta, q), r);
-    let mut matrix = [[0.0; MAX_BASIS]; MAX_BASIS];
-    for a in 0..MAX_BASIS {
-        for b in 0..MAX_BASIS {
-            let coll: Lin = std::array::from_fn(|k| KappaPoly::collapse(&t.collision[a][b][k], &at).eval(kappa));
-            let extra = match mode {
-                TheoryMode::Hcs => {
-                    // (zeta~ d_c + zeta~_R d_w)/2 with zeta~ = -(2/3) J[c^2], zeta~_R = -(2/3) J[w^2]
-                    let (dc, dw) = degrees(b);
-                    let drift: Lin = std::array::from_fn(|k| -(dc * jc2[k] + dw * jw2[k]) / 3.0);
-                    lin_mul(&drift, &t.gram[a][b])
-                }
-                TheoryMode::Thermostat => lin_mul(&jc2.map(|v| -v / 6.0), &t.laplace[a][b]),
-            };
-            matrix[a][b] = -lin_eval(&coll, &x) - lin_eval(&extra, &x);
-        }
-    }
-    Ok(System { matrix, rhs: std::array::from_fn(|a| lin_eval(&t.rhs[a], &x)) })
+    let element = |a: usize, b: usize| {
+        let coll: Lin =
+            std::array::from_fn(|k| KappaPoly::collapse(&t.collision[a][b][k], &at).eval(kappa));
+        let extra = match mode {
+            TheoryMode::Hcs => {
+                // (zeta~ d_c + zeta~_R d_w)/2 with zeta~ = -(2/3) J[c^2], zeta~_R = -(2/3) J[w^2]
+                let (dc, dw) = degrees(b);
+                let drift: Lin = std::array::from_fn(|k| -(dc * jc2[k] + dw * jw2[k]) / 3.0);
+                lin_mul(&drift, &t.gram[a][b])
+            }
+            TheoryMode::Thermostat => lin_mul(&jc2.map(|v| -v / 6.0), &t.laplace[a][b]),
+        };
+        -lin_eval(&coll, &x) - lin_eval(&extra, &x)
+    };
+    let matrix = std::array::from_fn(|a| std::array::from_fn(|b| element(a, b)));
+    Ok(System {
+        matrix,
+        rhs: std::array::from_fn(|a| lin_eval(&t.rhs[a], &x)),
+    })
 }
 
 impl System {
@@ -153,11 +168,14 @@ impl System {
         let a = (0..n).flat_map(|i| self.matrix[i][..n].to_vec()).collect();
         let rhs = self.rhs[..n].to_vec();
         let x = linalg::solve(a, rhs, &format!("Galerkin system with {n} basis functions"))?;
-        let d = 8.0 * (2.0 * std::f64::consts::PI).sqrt() / 9.0 * x.iter().zip(&self.rhs).map(|(a, b)| a * b).sum::<f64>();
+        let d = 8.0 * (2.0 * std::f64::consts::PI).sqrt() / 9.0
+            * x.iter().zip(&self.rhs).map(|(a, b)| a * b).sum::<f64>();
         if d.is_finite() && d > 0.0 {
             Ok(d)
         } else {
-            Err(TheoryError::Singular { what: format!("Galerkin D/D_E = {d} with {n} basis functions") })
+            Err(TheoryError::Singular {
+                what: format!("Galerkin D/D_E = {d} with {n} basis functions"),
+            })
         }
     }
 }
@@ -174,7 +192,11 @@ pub fn d_over_de(
     basis_size: usize,
 ) -> Result<f64, TheoryError> {
     if !(1..=MAX_BASIS).contains(&basis_size) {
-        return Err(TheoryError::InvalidInput { name: "basis_size", value: basis_size as f64, allowed: "1..=5" });
+        return Err(TheoryError::InvalidInput {
+            name: "basis_size",
+            value: basis_size as f64,
+            allowed: "1..=5",
+        });
     }
     system(mode, eps, beta, q, gas)?.d_over_de(basis_size)
 }
@@ -197,7 +219,12 @@ pub fn d_over_de_by_basis(
 
 /// The Maxwellian gas at the Maxwell temperature ratio of the mode (`r` is 0, i.e. unused,
 /// for smooth spheres, where it is not defined).
-pub fn maxwell_gas(mode: TheoryMode, eps: f64, beta: f64, q: f64) -> Result<Coefficients, TheoryError> {
+pub fn maxwell_gas(
+    mode: TheoryMode,
+    eps: f64,
+    beta: f64,
+    q: f64,
+) -> Result<Coefficients, TheoryError> {
     closed::validate(eps, beta, q)?;
     if beta == -1.0 {
         return Ok(Coefficients::default());
@@ -206,5 +233,8 @@ pub fn maxwell_gas(mode: TheoryMode, eps: f64, beta: f64, q: f64) -> Result<Coef
         TheoryMode::Hcs => closed::r_maxwell_hcs(eps, beta, q)?,
         TheoryMode::Thermostat => closed::r_maxwell_thermostat(beta, q)?,
     };
-    Ok(Coefficients { r, ..Coefficients::default() })
+    Ok(Coefficients {
+        r,
+        ..Coefficients::default()
+    })
 }

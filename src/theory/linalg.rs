@@ -14,20 +14,32 @@ pub fn solve(a: Vec<f64>, b: Vec<f64>, what: &str) -> Result<Vec<f64>, TheoryErr
 
 /// [`solve`], also returning the sign of `det a` (+1 or -1): a sign change between two
 /// parameter values reveals a singularity between them.
-pub fn solve_with_det_sign(mut a: Vec<f64>, mut b: Vec<f64>, what: &str) -> Result<(Vec<f64>, f64), TheoryError> {
+pub fn solve_with_det_sign(
+    mut a: Vec<f64>,
+    mut b: Vec<f64>,
+    what: &str,
+) -> Result<(Vec<f64>, f64), TheoryError> {
     let n = b.len();
     if a.len() != n * n {
-        return Err(TheoryError::Singular { what: format!("{what}: matrix is not {n} x {n}") });
+        return Err(TheoryError::Singular {
+            what: format!("{what}: matrix is not {n} x {n}"),
+        });
     }
     if a.iter().chain(&b).any(|v| !v.is_finite()) {
-        return Err(TheoryError::Singular { what: format!("{what}: non-finite matrix elements") });
+        return Err(TheoryError::Singular {
+            what: format!("{what}: non-finite matrix elements"),
+        });
     }
-    let singular = || TheoryError::Singular { what: format!("{what}: singular linear system") };
+    let singular = || TheoryError::Singular {
+        what: format!("{what}: singular linear system"),
+    };
     // Equilibrate the rows (each equation may be scaled at will): the balances mix terms of
     // very different size near the smooth limit, and the pivot test must not mistake a small
     // row for a singular one.
     for row in 0..n {
-        let m = a[row * n..(row + 1) * n].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let m = a[row * n..(row + 1) * n]
+            .iter()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
         if m == 0.0 {
             return Err(singular());
         }
@@ -80,7 +92,17 @@ mod tests {
         ));
         assert!(solve(vec![f64::NAN], vec![1.0], "t").is_err());
         // det [[0, 2], [1, 1]] = -2, det [[2, 0], [0, 3]] = 6
-        assert_eq!(solve_with_det_sign(vec![0.0, 2.0, 1.0, 1.0], vec![1.0, 1.0], "t").unwrap().1, -1.0);
-        assert_eq!(solve_with_det_sign(vec![2.0, 0.0, 0.0, 3.0], vec![1.0, 1.0], "t").unwrap().1, 1.0);
+        assert_eq!(
+            solve_with_det_sign(vec![0.0, 2.0, 1.0, 1.0], vec![1.0, 1.0], "t")
+                .unwrap()
+                .1,
+            -1.0
+        );
+        assert_eq!(
+            solve_with_det_sign(vec![2.0, 0.0, 0.0, 3.0], vec![1.0, 1.0], "t")
+                .unwrap()
+                .1,
+            1.0
+        );
     }
 }

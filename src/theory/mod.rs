@@ -69,22 +69,35 @@ pub struct Coefficients {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub enum TheoryError {
     /// The quantity does not exist at this point (e.g. the HCS `r` of smooth spheres).
-    NotDefined { quantity: &'static str, reason: String },
+    NotDefined {
+        quantity: &'static str,
+        reason: String,
+    },
     /// A linear system (or a denominator) of the theory is singular.
     Singular { what: String },
     /// An expansion or root search ran away (cumulant too large, no root near the Maxwell `r`).
     RunAway { what: String },
     /// An input outside its allowed range.
-    InvalidInput { name: &'static str, value: f64, allowed: &'static str },
+    InvalidInput {
+        name: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
 }
 
 impl std::fmt::Display for TheoryError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            TheoryError::NotDefined { quantity, reason } => write!(f, "{quantity} is not defined: {reason}"),
+            TheoryError::NotDefined { quantity, reason } => {
+                write!(f, "{quantity} is not defined: {reason}")
+            }
             TheoryError::Singular { what } => write!(f, "singular: {what}"),
             TheoryError::RunAway { what } => write!(f, "run-away: {what}"),
-            TheoryError::InvalidInput { name, value, allowed } => {
+            TheoryError::InvalidInput {
+                name,
+                value,
+                allowed,
+            } => {
                 write!(f, "{name} = {value} is outside the allowed range {allowed}")
             }
         }

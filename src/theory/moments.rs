@@ -20,8 +20,8 @@
 //! cumulants are dropped: `f1 f2 = M1 M2 (1 + sum_k X_k (phi_k(1) + phi_k(2)))`.
 
 use super::poly::{
-    integrate, Measure, ParamPoly, Poly, V3, N_PAR, PAR_A, PAR_ETA, PAR_LAMBDA, PAR_NU, PAR_RHO,
-    SLOT_C, SLOT_G, SLOT_W1, SLOT_W2,
+    Measure, N_PAR, PAR_A, PAR_ETA, PAR_LAMBDA, PAR_NU, PAR_RHO, ParamPoly, Poly, SLOT_C, SLOT_G,
+    SLOT_W1, SLOT_W2, V3, integrate,
 };
 
 /// Number of cumulants: `a20, a02, a11, b` (in this order, index 1..=4 of a weight array).
@@ -63,8 +63,16 @@ pub fn pair_after(p: &Pair) -> Pair {
         .add(&g_t.times(&par(PAR_ETA)))
         .add(&z.cross(&big_w).times(&par(PAR_NU)))
         .scale(-1.0);
-    let dw1 = z.cross(&g).times(&par(PAR_LAMBDA)).sub(&w_perp.times(&par(PAR_RHO)));
-    Pair { c1: p.c1.add(&dc1), c2: p.c2.sub(&dc1), w1: p.w1.add(&dw1), w2: p.w2.add(&dw1) }
+    let dw1 = z
+        .cross(&g)
+        .times(&par(PAR_LAMBDA))
+        .sub(&w_perp.times(&par(PAR_RHO)));
+    Pair {
+        c1: p.c1.add(&dc1),
+        c2: p.c2.sub(&dc1),
+        w1: p.w1.add(&dw1),
+        w2: p.w2.add(&dw1),
+    }
 }
 
 /// `S1(x) = 3/2 - x`.
@@ -97,12 +105,13 @@ pub fn cumulant_functions(c: &V3, w: &V3) -> [Poly; N_CUM] {
 pub fn pair_weights(p: &Pair) -> [Poly; N_WEIGHTS] {
     let f1 = cumulant_functions(&p.c1, &p.w1);
     let f2 = cumulant_functions(&p.c2, &p.w2);
-    let mut w: [Poly; N_WEIGHTS] = Default::default();
-    w[0] = Poly::constant(1.0);
-    for k in 0..N_CUM {
-        w[k + 1] = &f1[k] + &f2[k];
-    }
-    w
+    std::array::from_fn(|k| {
+        if k == 0 {
+            Poly::constant(1.0)
+        } else {
+            &f1[k - 1] + &f2[k - 1]
+        }
+    })
 }
 
 /// The single-particle weights: 1 and `phi_k(c, w)`, in the [`Measure::Single`] slots.
@@ -117,12 +126,18 @@ pub fn single_weights() -> [Poly; N_WEIGHTS] {
 /// `4 pi <Theta |g_z| integrand * weight_k>` for every weight: the exact collisional integral of
 /// `integrand` as a polynomial in the collision parameters, per weight.
 pub fn collision_integrals(integrand: &Poly, weights: &[Poly]) -> Vec<ParamPoly> {
-    weights.iter().map(|w| integrate(integrand, w, Measure::Collision)).collect()
+    weights
+        .iter()
+        .map(|w| integrate(integrand, w, Measure::Collision))
+        .collect()
 }
 
 /// Single-particle averages `<psi * weight_k>` (pure numbers).
 pub fn single_averages(psi: &Poly, weights: &[Poly]) -> Vec<f64> {
-    weights.iter().map(|w| integrate(psi, w, Measure::Single).constant()).collect()
+    weights
+        .iter()
+        .map(|w| integrate(psi, w, Measure::Single).constant())
+        .collect()
 }
 
 /// Collision parameters of one point `(eps, beta, q)`; `r` enters only through `kappa` and is
@@ -137,7 +152,11 @@ pub struct PointParams {
 impl PointParams {
     pub fn new(eps: f64, beta: f64, q: f64) -> Self {
         let eta = super::closed::eta(beta, q);
-        PointParams { a: 0.5 * (1.0 + eps), eta, rho: eta / q }
+        PointParams {
+            a: 0.5 * (1.0 + eps),
+            eta,
+            rho: eta / q,
+        }
     }
 }
 
@@ -215,8 +234,8 @@ mod tests {
     fn contact_velocity_restitution() {
         let before = pair_before();
         let after = pair_after(&before);
-        let (eps, beta, q, r) = (0.7, 0.3, 0.4, 0.8);
-        let kappa = (r / q as f64).sqrt();
+        let (eps, beta, q, r): (f64, f64, f64, f64) = (0.7, 0.3, 0.4, 0.8);
+        let kappa = (r / q).sqrt();
         let z = V3([Poly::zero(), Poly::zero(), Poly::constant(1.0)]);
         let gamma = |p: &Pair| p.c1.sub(&p.c2).add(&z.cross(&p.w1.add(&p.w2)).scale(kappa));
         let (g0, g1) = (gamma(&before), gamma(&after));
@@ -239,19 +258,32 @@ mod tests {
         let energy = |p: &Pair, r: f64| {
             &(&p.c1.norm2() + &p.c2.norm2()) + &(&p.w1.norm2() + &p.w2.norm2()).scale(r)
         };
-        for &(eps, beta, q, r) in &[(1.0, 1.0, 0.4, 0.7), (1.0, -1.0, 0.5, 2.0), (0.6, 0.2, 0.3, 1.3)]
-        {
-            let kappa = (r / q as f64).sqrt();
+        let cases: [(f64, f64, f64, f64); 3] = [
+            (1.0, 1.0, 0.4, 0.7),
+            (1.0, -1.0, 0.5, 2.0),
+            (0.6, 0.2, 0.3, 1.3),
+        ];
+        for &(eps, beta, q, r) in &cases {
+            let kappa = (r / q).sqrt();
             let z = V3([Poly::zero(), Poly::zero(), Poly::constant(1.0)]);
-            let gamma = before.c1.sub(&before.c2).add(&z.cross(&before.w1.add(&before.w2)).scale(kappa));
+            let gamma = before
+                .c1
+                .sub(&before.c2)
+                .add(&z.cross(&before.w1.add(&before.w2)).scale(kappa));
             let de = &energy(&before, r) - &energy(&after, r);
             for s in 0..10 {
                 let x = point(s + 100, eps, beta, q, r);
                 let gn2 = gamma.0[2].eval(&x).powi(2);
                 let gt2 = gamma.0[0].eval(&x).powi(2) + gamma.0[1].eval(&x).powi(2);
                 // energy of one particle in units of T is c^2 + r w^2; m v_T^2 = 2T
-                let expect = 2.0 * 0.25 * ((1.0 - eps * eps) * gn2 + q / (1.0 + q) * (1.0 - beta * beta) * gt2);
-                assert!((de.eval(&x) - expect).abs() < 1e-12, "{eps} {beta}: {} vs {expect}", de.eval(&x));
+                let expect = 2.0
+                    * 0.25
+                    * ((1.0 - eps * eps) * gn2 + q / (1.0 + q) * (1.0 - beta * beta) * gt2);
+                assert!(
+                    (de.eval(&x) - expect).abs() < 1e-12,
+                    "{eps} {beta}: {} vs {expect}",
+                    de.eval(&x)
+                );
             }
         }
     }
@@ -272,9 +304,9 @@ mod tests {
         let c2 = V3::slots(SLOT_C).norm2();
         let w2 = V3::slots(SLOT_W1).norm2();
         let one = Poly::constant(1.0);
-        for k in 1..N_WEIGHTS {
+        for (k, wk) in w.iter().enumerate().skip(1) {
             for psi in [&one, &c2, &w2] {
-                let m = integrate(psi, &w[k], Measure::Single).constant();
+                let m = integrate(psi, wk, Measure::Single).constant();
                 assert!(m.abs() < 1e-14, "k = {k}: {m}");
             }
         }
@@ -294,7 +326,11 @@ mod tests {
         let c2w2 = avg(&(&c2 * &w2));
         // c^2 w^2 P2 = (3/2)(c.w)^2 - c^2 w^2 / 2
         let p2 = avg(&(&(&cw * &cw).scale(1.5) - &(&c2 * &w2).scale(0.5)));
-        let unit = |k: usize| (0..N_WEIGHTS).map(|i| f64::from(u8::from(i == k))).collect::<Vec<_>>();
+        let unit = |k: usize| {
+            (0..N_WEIGHTS)
+                .map(|i| f64::from(u8::from(i == k)))
+                .collect::<Vec<_>>()
+        };
         let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-13);
         let scaled = |v: &[f64], s: f64| v.iter().map(|x| x * s).collect::<Vec<_>>();
         let mut e = unit(0);

@@ -48,7 +48,9 @@ const FIELD: u128 = (1 << BITS) - 1;
 type Key = u128;
 
 fn key_of(exps: &[u8; N_VARS]) -> Key {
-    exps.iter().enumerate().fold(0, |k, (i, &e)| k | ((e as u128) << (BITS * i as u32)))
+    exps.iter()
+        .enumerate()
+        .fold(0, |k, (i, &e)| k | ((e as u128) << (BITS * i as u32)))
 }
 
 fn exponent(key: Key, var: usize) -> u32 {
@@ -104,7 +106,13 @@ impl Poly {
     }
 
     pub fn add(&self, other: &Poly) -> Poly {
-        Self::from_terms(self.terms.iter().chain(other.terms.iter()).copied().collect())
+        Self::from_terms(
+            self.terms
+                .iter()
+                .chain(other.terms.iter())
+                .copied()
+                .collect(),
+        )
     }
 
     pub fn sub(&self, other: &Poly) -> Poly {
@@ -235,14 +243,18 @@ fn double_factorial_odd(k: u32) -> f64 {
 
 /// `E[x^n]` of a centred normal variable with variance `var`.
 fn normal_moment(n: u32, var: f64) -> f64 {
-    if n % 2 == 1 { 0.0 } else { double_factorial_odd(n / 2) * var.powi((n / 2) as i32) }
+    if !n.is_multiple_of(2) {
+        0.0
+    } else {
+        double_factorial_odd(n / 2) * var.powi((n / 2) as i32)
+    }
 }
 
 /// `E[Theta(-x) |x| x^n]` of a standard normal `x`: `(-1)^n int_0^inf x^(n+1) phi(x) dx`, which is
 /// `2^j j! / sqrt(2 pi)` for `n = 2j` and `-(2j+1)!!/2` for `n = 2j+1`.
 fn half_line_moment(n: u32) -> f64 {
     let j = n / 2;
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         let fact: f64 = (1..=j).map(|i| i as f64).product();
         2f64.powi(j as i32) * fact / (2.0 * std::f64::consts::PI).sqrt()
     } else {
@@ -288,7 +300,11 @@ impl MomentTable {
             Measure::Collision => 4.0 * std::f64::consts::PI,
             Measure::Single => 1.0,
         };
-        MomentTable { m, odd_mask, prefactor }
+        MomentTable {
+            m,
+            odd_mask,
+            prefactor,
+        }
     }
 }
 
@@ -302,7 +318,11 @@ impl ParamPoly {
     /// The constant part (the value when every parameter is zero), e.g. for one-particle
     /// averages, which carry no collision parameter.
     pub fn constant(&self) -> f64 {
-        self.terms.iter().filter(|t| t.0 == [0; N_PAR]).map(|t| t.1).sum()
+        self.terms
+            .iter()
+            .filter(|t| t.0 == [0; N_PAR])
+            .map(|t| t.1)
+            .sum()
     }
 
     /// Value at the parameters `[A, eta, nu, lambda, rho]`.
@@ -345,9 +365,14 @@ pub fn integrate(p: &Poly, w: &Poly, measure: Measure) -> ParamPoly {
     let mut terms: Vec<([u8; N_PAR], f64)> = acc
         .into_iter()
         .filter(|t| t.1 != 0.0)
-        .map(|(k, c)| (std::array::from_fn(|i| exponent(k, i) as u8), c * table.prefactor))
+        .map(|(k, c)| {
+            (
+                std::array::from_fn(|i| exponent(k, i) as u8),
+                c * table.prefactor,
+            )
+        })
         .collect();
-    terms.sort_by(|a, b| a.0.cmp(&b.0));
+    terms.sort_by_key(|t| t.0);
     ParamPoly { terms }
 }
 

@@ -24,11 +24,11 @@
 use std::sync::OnceLock;
 
 use super::moments::{
-    collision_integrals, pair_after, pair_before, pair_weights, single_averages, single_weights,
-    KappaPoly, PointParams, N_WEIGHTS,
+    KappaPoly, N_WEIGHTS, PointParams, collision_integrals, pair_after, pair_before, pair_weights,
+    single_averages, single_weights,
 };
-use super::poly::{ParamPoly, Poly, V3, SLOT_C, SLOT_W1};
-use super::{closed, linalg, Coefficients, TheoryError, TheoryMode};
+use super::poly::{ParamPoly, Poly, SLOT_C, SLOT_W1, V3};
+use super::{Coefficients, TheoryError, TheoryMode, closed, linalg};
 
 /// A linear form in the cumulants: index 0 is the constant (Maxwellian) part, 1..=4 the
 /// coefficients of `a20, a02, a11, b`.
@@ -64,7 +64,14 @@ pub(crate) enum Moment {
     CW2,
 }
 
-const MOMENTS: [Moment; 6] = [Moment::C2, Moment::W2, Moment::C4, Moment::W4, Moment::C2W2, Moment::CW2];
+const MOMENTS: [Moment; 6] = [
+    Moment::C2,
+    Moment::W2,
+    Moment::C4,
+    Moment::W4,
+    Moment::C2W2,
+    Moment::CW2,
+];
 
 impl Moment {
     /// `Psi(c, w)` as a polynomial.
@@ -144,14 +151,24 @@ impl PointRates {
     pub(crate) fn new(eps: f64, beta: f64, q: f64) -> Self {
         let at = PointParams::new(eps, beta, q);
         let t = tables();
-        let rates = std::array::from_fn(|m| std::array::from_fn(|k| KappaPoly::collapse(&t[m].rate[k], &at)));
-        PointRates { q, smooth: at.eta == 0.0, rates }
+        let rates = std::array::from_fn(|m| {
+            std::array::from_fn(|k| KappaPoly::collapse(&t[m].rate[k], &at))
+        });
+        PointRates {
+            q,
+            smooth: at.eta == 0.0,
+            rates,
+        }
     }
 
     /// `J[Psi]` of every moment as linear forms at temperature ratio `r` (any `r > 0` when
     /// the spheres are smooth: then nothing depends on it).
     pub(crate) fn rates_at(&self, r: f64) -> [Lin; 6] {
-        let kappa = if self.smooth { 1.0 } else { (r / self.q).sqrt() };
+        let kappa = if self.smooth {
+            1.0
+        } else {
+            (r / self.q).sqrt()
+        };
         std::array::from_fn(|m| std::array::from_fn(|k| self.rates[m][k].eval(kappa)))
     }
 }
@@ -195,7 +212,10 @@ fn system(smooth: bool, with_b: bool) -> (&'static [usize], &'static [Moment]) {
     if smooth {
         (&[1], &[Moment::C4])
     } else if with_b {
-        (&[1, 2, 3, 4], &[Moment::C4, Moment::W4, Moment::C2W2, Moment::CW2])
+        (
+            &[1, 2, 3, 4],
+            &[Moment::C4, Moment::W4, Moment::C2W2, Moment::CW2],
+        )
     } else {
         (&[1, 2, 3], &[Moment::C4, Moment::W4, Moment::C2W2])
     }
@@ -211,7 +231,12 @@ struct AtR {
 }
 
 /// Solves the linear fourth-moment balances at fixed `r`.
-fn cumulants_at(mode: TheoryMode, p: &PointRates, r: f64, with_b: bool) -> Result<AtR, TheoryError> {
+fn cumulants_at(
+    mode: TheoryMode,
+    p: &PointRates,
+    r: f64,
+    with_b: bool,
+) -> Result<AtR, TheoryError> {
     let rates = p.rates_at(r);
     let (unknowns, balances) = system(p.smooth, with_b);
     let n = unknowns.len();
@@ -222,7 +247,8 @@ fn cumulants_at(mode: TheoryMode, p: &PointRates, r: f64, with_b: bool) -> Resul
         a.extend(unknowns.iter().map(|&k| e[k]));
         rhs.push(-e[0]);
     }
-    let (sol, det_sign) = linalg::solve_with_det_sign(a, rhs, &format!("cumulant balances at r = {r}"))?;
+    let (sol, det_sign) =
+        linalg::solve_with_det_sign(a, rhs, &format!("cumulant balances at r = {r}"))?;
     let mut x = [0.0; N_WEIGHTS];
     x[0] = 1.0;
     for (&k, v) in unknowns.iter().zip(sol) {
@@ -254,8 +280,19 @@ impl SonineSolution {
     /// The coefficients in the convention of the closed forms (`bbar = 2b/3`). For smooth
     /// spheres the spin entries are set to zero: every formula multiplies them by `eta = 0`.
     pub fn coefficients(&self) -> Coefficients {
-        let s = self.spin.unwrap_or(SpinPart { r: 0.0, a02: 0.0, a11: 0.0, b: 0.0 });
-        Coefficients { r: s.r, a20: self.a20, a02: s.a02, a11: s.a11, bbar: 2.0 * s.b / 3.0 }
+        let s = self.spin.unwrap_or(SpinPart {
+            r: 0.0,
+            a02: 0.0,
+            a11: 0.0,
+            b: 0.0,
+        });
+        Coefficients {
+            r: s.r,
+            a20: self.a20,
+            a02: s.a02,
+            a11: s.a11,
+            bbar: 2.0 * s.b / 3.0,
+        }
     }
 }
 
@@ -266,9 +303,15 @@ pub const MAX_CUMULANT: f64 = 1.0;
 /// Solves the steady state for `r` and the cumulants, with `b` (`with_b`) or with `b = 0`.
 ///
 /// Fails with `Singular` where the linear balances are singular, and with `RunAway` where no
-/// root of the `r` balance lies within a factor ~150 of the Maxwell `r`, or where the root has
+/// root of the `r` balance lies within a factor ~170 of the Maxwell `r`, or where the root has
 /// `|cumulant| > MAX_CUMULANT` or non-positive `r`.
-pub fn solve(mode: TheoryMode, eps: f64, beta: f64, q: f64, with_b: bool) -> Result<SonineSolution, TheoryError> {
+pub fn solve(
+    mode: TheoryMode,
+    eps: f64,
+    beta: f64,
+    q: f64,
+    with_b: bool,
+) -> Result<SonineSolution, TheoryError> {
     closed::validate(eps, beta, q)?;
     solve_at(&PointRates::new(eps, beta, q), mode, eps, beta, q, with_b)
 }
@@ -284,7 +327,10 @@ pub(crate) fn solve_at(
 ) -> Result<SonineSolution, TheoryError> {
     if p.smooth {
         let x = cumulants_at(mode, p, 1.0, with_b)?.x;
-        return check(SonineSolution { a20: x[1], spin: None });
+        return check(SonineSolution {
+            a20: x[1],
+            spin: None,
+        });
     }
     let r0 = match mode {
         TheoryMode::Hcs => closed::r_maxwell_hcs(eps, beta, q)?,
@@ -294,25 +340,43 @@ pub(crate) fn solve_at(
         let s = cumulants_at(mode, p, r, with_b)?;
         Ok((lin_eval(&r_balance(mode, &s.rates), &s.x), s.det_sign))
     };
-    let r = nearest_root(residual, r0)?;
+    // Up to a factor e^5.12 ~ 170 from the Maxwell r: a root further away is no correction.
+    let r = nearest_root(residual, r0, 10)?;
     let x = cumulants_at(mode, p, r, with_b)?.x;
-    check(SonineSolution { a20: x[1], spin: Some(SpinPart { r, a02: x[2], a11: x[3], b: x[4] }) })
+    check(SonineSolution {
+        a20: x[1],
+        spin: Some(SpinPart {
+            r,
+            a02: x[2],
+            a11: x[3],
+            b: x[4],
+        }),
+    })
 }
 
 fn check(s: SonineSolution) -> Result<SonineSolution, TheoryError> {
     let c = s.coefficients();
-    let values = [("a20", c.a20), ("a02", c.a02), ("a11", c.a11), ("b", 1.5 * c.bbar)];
+    let values = [
+        ("a20", c.a20),
+        ("a02", c.a02),
+        ("a11", c.a11),
+        ("b", 1.5 * c.bbar),
+    ];
     for (name, v) in values {
         if !v.is_finite() || v.abs() > MAX_CUMULANT {
             return Err(TheoryError::RunAway {
-                what: format!("Sonine expansion breaks down: {name} = {v:.3e} (|{name}| > {MAX_CUMULANT})"),
+                what: format!(
+                    "Sonine expansion breaks down: {name} = {v:.3e} (|{name}| > {MAX_CUMULANT})"
+                ),
             });
         }
     }
-    if let Some(sp) = s.spin {
-        if !(sp.r.is_finite() && sp.r > 0.0) {
-            return Err(TheoryError::RunAway { what: format!("temperature ratio r = {} is not positive", sp.r) });
-        }
+    if let Some(sp) = s.spin
+        && !(sp.r.is_finite() && sp.r > 0.0)
+    {
+        return Err(TheoryError::RunAway {
+            what: format!("temperature ratio r = {} is not positive", sp.r),
+        });
     }
     Ok(s)
 }
@@ -320,11 +384,13 @@ fn check(s: SonineSolution) -> Result<SonineSolution, TheoryError> {
 /// The root of `f` nearest to `r0` in `ln r`. `f` returns the residual and the sign of the
 /// determinant of the linear balances: a sign change of the residual together with one of the
 /// determinant is a pole of the cumulants, not a root, and the search goes on past it. The
-/// bracket grows in steps doubling from 1 % on both sides (up to a factor `e^5`), then Illinois
-/// regula falsi in `ln r` refines it.
+/// bracket grows in steps doubling from 1 % on both sides, then Illinois
+/// regula falsi in `ln r` refines it. `doublings` bounds the search: the bracket reaches
+/// `r0 exp(+-0.01 * 2^(doublings - 1))`.
 fn nearest_root(
     mut f: impl FnMut(f64) -> Result<(f64, f64), TheoryError>,
     r0: f64,
+    doublings: u32,
 ) -> Result<f64, TheoryError> {
     let (f0, d0) = f(r0)?;
     if f0 == 0.0 {
@@ -334,7 +400,7 @@ fn nearest_root(
     // Last point examined on each side of r0, above and below: (ln r, residual, det sign).
     let mut last = [(u0, f0, d0), (u0, f0, d0)];
     let mut bracket = None;
-    'search: for k in 0..10 {
+    'search: for k in 0..doublings {
         let h = 0.01 * f64::from(1u32 << k);
         for (side, dir) in [(0, 1.0), (1, -1.0)] {
             let u = u0 + dir * h;
@@ -352,7 +418,10 @@ fn nearest_root(
     }
     let Some(((mut a, mut fa), (mut b, mut fb))) = bracket else {
         return Err(TheoryError::RunAway {
-            what: format!("no root of the r balance within a factor e^5 of the Maxwell r = {r0:.6}"),
+            what: format!(
+                "no root of the r balance within a factor {:.3e} of r = {r0:.6}",
+                (0.01 * f64::from(1u32 << doublings.saturating_sub(1))).exp()
+            ),
         });
     };
     // Illinois: regula falsi that halves the stale end's value, superlinear and always bracketed.
@@ -389,9 +458,14 @@ fn nearest_root(
 /// given coefficients (`b = 3 bbar / 2`): the engine's check against eq. `eq:psi_tr`.
 pub fn zeta_star_engine(eps: f64, beta: f64, q: f64, c: &Coefficients) -> Result<f64, TheoryError> {
     closed::validate(eps, beta, q)?;
+    closed::validate_coefficients(c)?;
     let p = PointRates::new(eps, beta, q);
-    if !p.smooth && !(c.r.is_finite() && c.r > 0.0) {
-        return Err(TheoryError::InvalidInput { name: "r", value: c.r, allowed: "(0, inf)" });
+    if !p.smooth && c.r == 0.0 {
+        return Err(TheoryError::InvalidInput {
+            name: "r",
+            value: c.r,
+            allowed: "(0, inf)",
+        });
     }
     let (jc2, _) = energy_rates(&p, c.r);
     let x = [1.0, c.a20, c.a02, c.a11, 1.5 * c.bbar];
@@ -404,5 +478,10 @@ pub fn maxwell_r_engine(mode: TheoryMode, eps: f64, beta: f64, q: f64) -> Result
     closed::validate(eps, beta, q)?;
     let p = PointRates::new(eps, beta, q);
     let zero = [1.0, 0.0, 0.0, 0.0, 0.0];
-    nearest_root(|r| Ok((lin_eval(&r_balance(mode, &p.rates_at(r)), &zero), 1.0)), 1.0)
+    // From r = 1 out to factors e^(+-82): the Maxwell r spans many decades near beta = -1.
+    nearest_root(
+        |r| Ok((lin_eval(&r_balance(mode, &p.rates_at(r)), &zero), 1.0)),
+        1.0,
+        14,
+    )
 }
