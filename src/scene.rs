@@ -68,6 +68,15 @@ impl Observable {
     }
 }
 
+/// Tagged particles: mechanically identical to the gas (tagging gas particles is then the same
+/// as tracers obeying the Boltzmann–Lorentz equation), or none.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Tracers {
+    Gas,
+    None,
+}
+
 /// White-noise settings: exactly one of `chi` and `temperature`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,6 +127,7 @@ pub struct SceneFile {
     /// Number density (DSMC; the MD takes it from `particles / box^3`).
     pub density: Option<f64>,
     pub observables: Option<Vec<Observable>>,
+    pub tracers: Option<Tracers>,
     pub thermostat: Option<ThermostatSpec>,
     pub md: Option<MdSpec>,
     /// Carry spin arrays even for smooth spheres (a test of the effect switch, not physics).
@@ -199,6 +209,7 @@ pub struct Scene {
     /// Carnahan–Starling pair correlation at contact at the scene's packing fraction.
     pub g2: f64,
     pub observables: Vec<Observable>,
+    pub tracers: Tracers,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub thermostat: Option<ThermostatSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -398,6 +409,30 @@ impl Scene {
             }
             None => Observable::ALL.iter().copied().filter(|x| !(smooth && x.needs_spin())).collect(),
         };
+        let tracers = match (f.tracers, observables.contains(&Observable::Diffusion)) {
+            (Some(Tracers::None), true) if f.observables.is_some() => {
+                return Err(bad(
+                    &o("tracers"),
+                    "none",
+                    "contradicts observables containing \"diffusion\": diffusion is measured on tagged particles",
+                ));
+            }
+            (Some(Tracers::Gas), false) if f.observables.is_some() => {
+                return Err(bad(
+                    &o("tracers"),
+                    "gas",
+                    "tagged particles need \"diffusion\" among the observables (nothing else reads them)",
+                ));
+            }
+            (Some(t), _) => t,
+            (None, true) => Tracers::Gas,
+            (None, false) => Tracers::None,
+        };
+        let observables = if tracers == Tracers::None {
+            observables.into_iter().filter(|o| *o != Observable::Diffusion).collect()
+        } else {
+            observables
+        };
         let force_spin = f.force_spin.unwrap_or(false);
         let series_points = f.series_points.unwrap_or(200);
         if series_points > 1_000_000 {
@@ -429,6 +464,7 @@ impl Scene {
             density,
             g2,
             observables,
+            tracers,
             thermostat,
             md,
             force_spin,
@@ -452,7 +488,7 @@ impl Scene {
     pub fn effects(&self) -> Effects {
         Effects {
             rotation: self.beta > -1.0 || self.force_spin,
-            tracers: self.wants(Observable::Diffusion),
+            tracers: self.tracers == Tracers::Gas,
             white_noise: self.mode == Mode::Thermostat,
             rescaling: self.mode == Mode::Hcs,
         }

@@ -60,6 +60,7 @@ fn bad_scenes_exit_2_naming_the_field() {
         ("negative-chi.json", &["thermostat.chi", "-1", "(0, 1e150)"]),
         ("spin-of-smooth.json", &["observables", "spin", "rough"]),
         ("one-particle.json", &["particles", "1", "[2, 2e9]"]),
+        ("tracers-none-with-diffusion.json", &["tracers", "none", "diffusion"]),
     ];
     for (file, needles) in cases {
         assert_bad(&["--config", bad.join(file).to_str().unwrap()], needles);

@@ -1,4 +1,15 @@
 //! The JSON `theory` block of a result: every theory value by name, with the formula it comes from and the reason for every value that is absent.
+//!
+//! Keys (each number is finite; an undefined value is absent and listed under `not_defined`
+//! with its reason; `formulas` names the source of every key):
+//! `mode`, `inputs {eps, beta, q}`, `eta`, `r_maxwell`, `D_over_DE_maxwell`,
+//! `zeta_star_maxwell`, `sonine {r, a20, a02, a11, b, bbar}`, `sonine_b0` (same with `b = 0`),
+//! `coefficients_source` (`"sonine"` or `"measured"`), `D_over_DE_sonine`, `zeta_star_sonine`
+//! (with those coefficients), `D_over_DE_sonine_theory` and `zeta_star_sonine_theory` (only
+//! when measured coefficients are given), `galerkin_basis`, `D_over_DE_galerkin` and
+//! `D_over_DE_galerkin_by_basis` (Maxwellian gas at `r_maxwell`), `D_over_DE_galerkin_sonine`
+//! and `..._by_basis` (gas with the Sonine-theory state), `a2_vne` (smooth spheres only),
+//! `notes` (smooth HCS only), `formulas`, `not_defined`.
 
 use rayon::prelude::*;
 use serde_json::{Map, Value, json};
@@ -122,7 +133,7 @@ fn d_first_sonine(
     }
 }
 
-/// The `theory` block for one point (see the crate docs for the keys). `measured`, when given,
+/// The `theory` block for one point (module docs for the keys). `measured`, when given,
 /// replaces the Sonine-theory coefficients in `D_over_DE_sonine` and `zeta_star_sonine` (the
 /// theory values are then also given as `D_over_DE_sonine_theory`, `zeta_star_sonine_theory`).
 pub fn block(

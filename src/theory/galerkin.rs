@@ -119,6 +119,7 @@ struct System {
     rhs: [f64; MAX_BASIS],
 }
 
+/// Builds the full 5 x 5 system; smaller bases use its leading block (the basis is ordered).
 fn system(
     mode: TheoryMode,
     eps: f64,

@@ -419,8 +419,8 @@ mod tests {
         let gz = Poly::var(SLOT_G + 2);
         let m3 = integrate(&(&gz * &gz), &one, Measure::Collision).constant();
         assert!((m3 - 4.0 * s2p).abs() < 1e-13, "{m3}");
-        // Rotation invariance: |g|^2 averages to 3x the normal part in a full-sphere sense
-        // only for isotropic weights; here <Theta|g_z| g_x^2> = <Theta |g_z|> * 1.
+        // A tangential component is independent of the normal one and has unit variance:
+        // <Theta |g_z| g_x^2> = <Theta |g_z|>.
         let gx = Poly::var(SLOT_G);
         let mx = integrate(&(&gx * &gx), &one, Measure::Collision).constant();
         assert!((mx - rate).abs() < 1e-13);

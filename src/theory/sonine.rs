@@ -44,10 +44,6 @@ pub(crate) fn lin_mul(p: &Lin, q: &Lin) -> Lin {
     out
 }
 
-fn lin_axpy(a: f64, x: &Lin, y: &Lin) -> Lin {
-    std::array::from_fn(|k| a * x[k] + y[k])
-}
-
 /// Value of a linear form at `X = [1, a20, a02, a11, b]`.
 pub(crate) fn lin_eval(p: &Lin, x: &Lin) -> f64 {
     p.iter().zip(x).map(|(a, b)| a * b).sum()
@@ -55,7 +51,7 @@ pub(crate) fn lin_eval(p: &Lin, x: &Lin) -> f64 {
 
 /// The moments whose balances are used, in table order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Moment {
+enum Moment {
     C2 = 0,
     W2,
     C4,
@@ -187,11 +183,13 @@ fn moment_balance(mode: TheoryMode, m: Moment, j: &[Lin; 6]) -> Lin {
     match mode {
         TheoryMode::Hcs => {
             let (dc, dw) = m.degrees();
-            let rescale = lin_axpy(dc, jc2, &jw2.map(|v| dw * v)).map(|v| -v / 3.0);
+            // (d_c zeta~ + d_w zeta~_R)/2 with zeta~ = -(2/3) J[c^2], zeta~_R = -(2/3) J[w^2]
+            let rescale: Lin = std::array::from_fn(|k| -(dc * jc2[k] + dw * jw2[k]) / 3.0);
             let product = lin_mul(&rescale, &t.mean);
             std::array::from_fn(|k| j[m as usize][k] + product[k])
         }
         TheoryMode::Thermostat => {
+            // the noise strength in reduced units, -J[c^2]/6, times <lap_c Psi>
             let product = lin_mul(&jc2.map(|v| -v / 6.0), &t.noise);
             std::array::from_fn(|k| j[m as usize][k] + product[k])
         }
@@ -297,7 +295,8 @@ impl SonineSolution {
 }
 
 /// Largest acceptable magnitude of a cumulant: beyond it the linear Sonine expansion has
-/// certainly broken down (the distribution would turn negative over much of thermal space).
+/// certainly broken down (already at `a02 = 1` the factor `1 + a02 S2(w^2)` is negative around
+/// `w^2 = 5/2`, in the bulk of the distribution).
 pub const MAX_CUMULANT: f64 = 1.0;
 
 /// Solves the steady state for `r` and the cumulants, with `b` (`with_b`) or with `b = 0`.
@@ -313,20 +312,9 @@ pub fn solve(
     with_b: bool,
 ) -> Result<SonineSolution, TheoryError> {
     closed::validate(eps, beta, q)?;
-    solve_at(&PointRates::new(eps, beta, q), mode, eps, beta, q, with_b)
-}
-
-/// [`solve`] with the point's rates already collapsed (the grid reuses them).
-pub(crate) fn solve_at(
-    p: &PointRates,
-    mode: TheoryMode,
-    eps: f64,
-    beta: f64,
-    q: f64,
-    with_b: bool,
-) -> Result<SonineSolution, TheoryError> {
+    let p = PointRates::new(eps, beta, q);
     if p.smooth {
-        let x = cumulants_at(mode, p, 1.0, with_b)?.x;
+        let x = cumulants_at(mode, &p, 1.0, with_b)?.x;
         return check(SonineSolution {
             a20: x[1],
             spin: None,
@@ -337,12 +325,12 @@ pub(crate) fn solve_at(
         TheoryMode::Thermostat => closed::r_maxwell_thermostat(beta, q)?,
     };
     let residual = |r: f64| -> Result<(f64, f64), TheoryError> {
-        let s = cumulants_at(mode, p, r, with_b)?;
+        let s = cumulants_at(mode, &p, r, with_b)?;
         Ok((lin_eval(&r_balance(mode, &s.rates), &s.x), s.det_sign))
     };
     // Up to a factor e^5.12 ~ 170 from the Maxwell r: a root further away is no correction.
     let r = nearest_root(residual, r0, 10)?;
-    let x = cumulants_at(mode, p, r, with_b)?.x;
+    let x = cumulants_at(mode, &p, r, with_b)?.x;
     check(SonineSolution {
         a20: x[1],
         spin: Some(SpinPart {
