@@ -34,7 +34,10 @@ impl OutputSink {
     pub fn write(self, v: &serde_json::Value) -> std::io::Result<()> {
         let text = serde_json::to_string_pretty(v)? + "\n";
         match self.target {
-            None => std::io::stdout().lock().write_all(text.as_bytes()),
+            None => match std::io::stdout().lock().write_all(text.as_bytes()) {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+                r => r,
+            },
             Some((path, tmp)) => {
                 let mut f = std::fs::File::create(&tmp)?;
                 f.write_all(text.as_bytes())?;

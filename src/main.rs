@@ -138,8 +138,7 @@ fn theory(t: &TheoryArgs) -> u8 {
         let start = std::time::Instant::now();
         let points = dsmc::theory::grid(mode, &eps, &beta, t.q);
         let out = serde_json::json!({ "mode": mode.name(), "q": t.q, "points": points, "wall_s": start.elapsed().as_secs_f64() });
-        println!("{}", serde_json::to_string_pretty(&out).unwrap_or_default());
-        return 0;
+        return print_json(&out);
     }
     for (name, x, ok) in [
         ("--eps", t.eps, (-1.0..=1.0).contains(&t.eps)),
@@ -151,9 +150,21 @@ fn theory(t: &TheoryArgs) -> u8 {
             return 2;
         }
     }
-    let block = dsmc::theory::block(mode, t.eps, t.beta, t.q, None);
-    println!("{}", serde_json::to_string_pretty(&block).unwrap_or_default());
-    0
+    print_json(&dsmc::theory::block(mode, t.eps, t.beta, t.q, None))
+}
+
+/// Prints JSON to standard output; a closed pipe (`dsmc theory | head`) is not an error.
+fn print_json(v: &serde_json::Value) -> u8 {
+    use std::io::Write;
+    let text = serde_json::to_string_pretty(v).unwrap_or_default();
+    match writeln!(std::io::stdout().lock(), "{text}") {
+        Ok(()) => 0,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
+        Err(e) => {
+            eprintln!("dsmc: cannot write to standard output: {e}");
+            1
+        }
+    }
 }
 
 /// Merges the flags into the scene file, remembering which field each flag set.

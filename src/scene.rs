@@ -133,6 +133,8 @@ pub struct SceneFile {
     /// Carry spin arrays even for smooth spheres (a test of the effect switch, not physics).
     pub force_spin: Option<bool>,
     pub series_points: Option<u64>,
+    /// Parameter lists or ranges: read by `dsmc sweep` (src/sweep.rs), refused by a single run.
+    pub sweep: Option<serde_json::Value>,
 }
 
 /// Bad input: the field (or flag), its value and what is allowed.
@@ -261,6 +263,9 @@ impl Scene {
     /// that a flag set to the flag's name) into a validated scene with every default filled.
     pub fn resolve(f: &SceneFile, flags: &BTreeMap<String, String>) -> Result<Scene, SceneError> {
         let o = |k: &str| origin(k, flags);
+        if f.sweep.is_some() {
+            return Err(bad("scene field `sweep`", "(present)", "a sweep runs with `dsmc sweep --config FILE`, not as one run"));
+        }
         let mode = f.mode.unwrap_or(Mode::Hcs);
         let method = f.method.unwrap_or(Method::Dsmc);
         let eps = f.eps.unwrap_or(0.9);

@@ -137,13 +137,18 @@ fn cache_blocks_sample_the_same_collision_integral_as_the_whole_gas() {
 #[test]
 fn elastic_smooth_self_diffusion_lies_two_per_cent_above_the_first_approximation() {
     // Elastic hard spheres: the exact Boltzmann D/D_E is about 2 % above the first
-    // Chapman-Enskog value 1 (PHYSICS.md; Chapman & Cowling's higher approximations give
-    // 1.019). The run must exclude 1 by more than 5 stderr and sit within 3 stderr + 0.005 of 1.019.
+    // Chapman-Enskog value 1 (PHYSICS.md). Reference: the 5-function Galerkin solution of the
+    // Boltzmann-Lorentz equation of the theory engine, 59/58 = 1.01724 (a deterministic
+    // calculation, independent of the simulation; its truncation error is far below 0.2 %).
+    // The run must exclude 1 by more than 5 stderr and agree with 59/58 within 3 stderr.
     let s = scene(r#"{"eps": 1.0, "beta": -1.0, "particles": 50000, "transient": 10, "collisions_per_particle": 200, "replicas": 2}"#);
     let recs = run(&s);
     let d = est(&recs, |b| b.d_over_de);
     assert!((d.mean - 1.0) > 5.0 * d.stderr, "D/D_E = {} +- {} is not above 1", d.mean, d.stderr);
-    assert_close("elastic smooth D/D_E", d, 1.019, 3.0, 0.005);
+    let th = dsmc::theory::block(dsmc::theory::TheoryMode::Hcs, 1.0, -1.0, 0.4, None);
+    let g = th["D_over_DE_galerkin"].as_f64().unwrap();
+    assert!((g - 59.0 / 58.0).abs() < 1e-9, "Galerkin value {g}");
+    assert_close("elastic smooth D/D_E vs Galerkin 59/58", d, g, 3.0, 0.0);
 }
 
 #[test]
