@@ -21,6 +21,8 @@ fn cfg(n: usize, collisions: f64) -> DsmcConfig {
         r0: 1.0,
         seed: 1,
         series_every: usize::MAX,
+        start: dsmc::dsmc::Start::Maxwellian,
+        fault_nan_step: None,
     }
 }
 

@@ -22,6 +22,8 @@ fn cfg(beta: f64, spin: bool, track: bool) -> DsmcConfig {
         r0: 1.0,
         seed: 1,
         series_every: usize::MAX,
+        start: dsmc::dsmc::Start::Maxwellian,
+        fault_nan_step: None,
     }
 }
 

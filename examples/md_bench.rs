@@ -23,7 +23,7 @@ fn main() {
     let engine_only = std::env::args().any(|a| a == "--engine-only");
     let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let cpp = args.first().copied().unwrap_or(20.0);
-    let spacings: Vec<f64> = if args.len() > 1 { args[1..].to_vec() } else { vec![1.0] };
+    let spacings: Vec<f64> = if args.len() > 1 { args[1..].to_vec() } else { vec![0.65] };
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
     for &n in &[8000usize, 64000] {
         let mut cfg = MdConfig::paper(mat, 1);

@@ -2,7 +2,7 @@
 
 /// Velocities (always), spins in velocity units `s = (sigma/2) w` (only for rough spheres) and
 /// tracer displacement data (only when diffusion is measured). Lengths are all `n` or 0.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gas {
     pub v: [Vec<f64>; 3],
     pub s: [Vec<f64>; 3],

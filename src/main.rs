@@ -23,6 +23,10 @@ struct Cli {
 enum Cmd {
     /// Print the theory block alone (closed forms, Sonine theory, Galerkin D/D_E) as JSON.
     Theory(TheoryArgs),
+    /// Run every point of a scene's "sweep" (in parallel, resumable, shardable).
+    Sweep(dsmc::sweep::SweepArgs),
+    /// Join the summaries of sweep shards into one.
+    Merge(dsmc::sweep::MergeArgs),
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
@@ -105,6 +109,24 @@ struct RunArgs {
     /// Thermostat steady temperature to reach (chi from the energy balance).
     #[arg(long, allow_negative_numbers = true)]
     temperature: Option<f64>,
+    /// Write the full state to FILE periodically and when stopped (DSMC).
+    #[arg(long, value_name = "FILE")]
+    checkpoint: Option<PathBuf>,
+    /// Seconds between checkpoints.
+    #[arg(long, default_value_t = 60.0, allow_negative_numbers = true)]
+    checkpoint_every_s: f64,
+    /// Continue the run saved in FILE (the scene comes from it): same result as without the stop.
+    #[arg(long, value_name = "FILE")]
+    resume: Option<PathBuf>,
+    /// Run until the relative standard error of the target observable is below X.
+    #[arg(long, allow_negative_numbers = true)]
+    target_stderr: Option<f64>,
+    /// Observable of --target-stderr: D_over_DE (default), r, a20, a02, a11, bbar, zeta_star, T.
+    #[arg(long, default_value = "D_over_DE")]
+    target_observable: String,
+    /// Stop after this many seconds with the best result so far.
+    #[arg(long, allow_negative_numbers = true)]
+    max_wall_s: Option<f64>,
     /// Result file (written atomically); standard output without it.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -118,6 +140,8 @@ fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().collect();
     let code = match cli.cmd {
         Some(Cmd::Theory(t)) => theory(&t),
+        Some(Cmd::Sweep(a)) => dsmc::sweep::sweep_command(&a),
+        Some(Cmd::Merge(a)) => dsmc::sweep::merge_command(&a),
         None => run_main(&cli.run, &argv),
     };
     ExitCode::from(code)
@@ -236,29 +260,126 @@ fn merge(a: &RunArgs, f: &mut SceneFile) -> Result<BTreeMap<String, String>, Sce
     Ok(flags)
 }
 
+/// Flags that would change the scene of a resumed run.
+fn scene_flags(a: &RunArgs) -> Vec<&'static str> {
+    let mut v = Vec::new();
+    let mut f = |on: bool, name: &'static str| {
+        if on {
+            v.push(name);
+        }
+    };
+    f(a.config.is_some(), "--config");
+    f(a.mode.is_some(), "--mode");
+    f(a.method.is_some(), "--method");
+    f(a.eps.is_some(), "--eps");
+    f(a.beta.is_some(), "--beta");
+    f(a.q.is_some(), "--q");
+    f(a.particles.is_some(), "--particles");
+    f(a.collisions_per_particle.is_some(), "--collisions-per-particle");
+    f(a.transient.is_some(), "--transient");
+    f(a.replicas.is_some(), "--replicas");
+    f(a.seed.is_some(), "--seed");
+    f(a.dtau.is_some(), "--dtau");
+    f(a.batch.is_some(), "--batch");
+    f(a.block_size.is_some(), "--block-size");
+    f(a.chi.is_some(), "--chi");
+    f(a.temperature.is_some(), "--temperature");
+    v
+}
+
+/// The run's options from the flags, checked.
+fn options(a: &RunArgs) -> Result<run::RunOptions, String> {
+    if !(a.checkpoint_every_s.is_finite() && a.checkpoint_every_s >= 0.0) {
+        return Err(format!("flag --checkpoint-every-s = {}: allowed range [0, inf)", a.checkpoint_every_s));
+    }
+    let target = match a.target_stderr {
+        None => None,
+        Some(x) => {
+            if !(x.is_finite() && x > 0.0 && x < 1.0) {
+                return Err(format!("flag --target-stderr = {x}: a relative standard error in (0, 1)"));
+            }
+            if !run::TARGET_OBSERVABLES.contains(&a.target_observable.as_str()) {
+                return Err(format!(
+                    "flag --target-observable = {}: one of {}",
+                    a.target_observable,
+                    run::TARGET_OBSERVABLES.join(", ")
+                ));
+            }
+            Some(run::Target { observable: a.target_observable.clone(), rel_stderr: x })
+        }
+    };
+    if let Some(w) = a.max_wall_s {
+        if !(w.is_finite() && w > 0.0) {
+            return Err(format!("flag --max-wall-s = {w}: allowed range (0, inf)"));
+        }
+    }
+    Ok(run::RunOptions { checkpoint: a.checkpoint.clone(), checkpoint_every_s: a.checkpoint_every_s, target, max_wall_s: a.max_wall_s })
+}
+
 fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
     let quiet = a.quiet;
-    let text = match &a.config {
-        Some(p) => match std::fs::read_to_string(p) {
-            Ok(t) => t,
-            Err(e) => {
-                eprintln!("dsmc: cannot read scene file {} (flag --config): {e}", p.display());
+    let opts = match options(a) {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("dsmc: bad input: {e}");
+            return 2;
+        }
+    };
+    let (file, resume) = match &a.resume {
+        Some(path) => {
+            let given = scene_flags(a);
+            if !given.is_empty() {
+                eprintln!("dsmc: bad input: flag {} with --resume: the scene comes from the checkpoint", given.join(", "));
                 return 2;
             }
-        },
-        None => DEFAULT_SCENE.to_string(),
+            match run::read_checkpoint(path) {
+                Ok((f, reps)) => (f, Some(reps)),
+                Err(e) => {
+                    eprintln!("dsmc: bad input: flag --resume: {e}");
+                    return 2;
+                }
+            }
+        }
+        None => {
+            let text = match &a.config {
+                Some(p) => match std::fs::read_to_string(p) {
+                    Ok(t) => t,
+                    Err(e) => {
+                        eprintln!("dsmc: cannot read scene file {} (flag --config): {e}", p.display());
+                        return 2;
+                    }
+                },
+                None => DEFAULT_SCENE.to_string(),
+            };
+            match SceneFile::parse(&text) {
+                Ok(f) => (f, None),
+                Err(e) => {
+                    eprintln!("dsmc: bad input: {e}");
+                    return 2;
+                }
+            }
+        }
     };
-    let scene = SceneFile::parse(&text).and_then(|mut f| {
-        let flags = merge(a, &mut f)?;
-        Scene::resolve(&f, &flags)
-    });
-    let scene = match scene {
+    let mut file = file;
+    let scene = merge(a, &mut file).and_then(|flags| Scene::resolve(&file, &flags));
+    let mut scene = match scene {
         Ok(s) => s,
         Err(e) => {
             eprintln!("dsmc: bad input: {e}");
             return 2;
         }
     };
+    if opts.target.is_some() {
+        for c in scene.adjust_for_target() {
+            scene.warnings.push(format!("settings adjusted for --target-stderr: {c}"));
+        }
+    }
+    if let Some(reps) = &resume {
+        if reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles)) {
+            eprintln!("dsmc: bad input: flag --resume: the checkpoint's replicas do not match its scene");
+            return 2;
+        }
+    }
     let sink = match cli::OutputSink::open(a.out.as_deref()) {
         Ok(s) => s,
         Err(e) => {
@@ -273,7 +394,9 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
         }
     }
     let show = !quiet && std::io::stderr().is_terminal();
-    let outcome = cli::with_progress(show, cli::expected_collisions(&scene), &ctl, || run::run(&scene, &ctl));
+    let outcome = cli::with_progress(show, cli::expected_collisions(&scene), &ctl, || {
+        run::run_with(&scene, &file, &ctl, &opts, resume)
+    });
     let outcome = match outcome {
         Ok(o) => o,
         Err(run::RunFailure::BadInput(e)) => {

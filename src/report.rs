@@ -202,6 +202,14 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
             }
         }
     }
+    if out.wall_limited {
+        warnings.push("stopped by --max-wall-s: the window is shorter than asked for".into());
+    }
+    if let Some(t) = &out.target {
+        if !t.reached {
+            warnings.push(format!("target not reached: {}", t.reason));
+        }
+    }
     let lag1 = estimate::lag1_correlation(recs, |b| Some(b.a20));
     if lag1.is_some_and(|x| x > 0.3) {
         warnings.push("batch means of a20 are correlated (lag-1 > 0.3): lengthen the batches".into());
@@ -218,6 +226,7 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
             json!("the mean kick is removed every step, so the total momentum stays zero"),
         );
     }
+    let target = out.target.as_ref().map(|t| serde_json::to_value(t).unwrap_or(Value::Null));
     let per_particle_step = if steps > 0 { 2.0 * collisions as f64 / (scene.particles as f64 * steps as f64) } else { 0.0 };
     let windows: Vec<f64> = c.iter().map(|c| c.window_collisions_pp).collect();
     json!({
@@ -246,6 +255,7 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
             "window_tau": c.first().map(|c| c.window_tau),
         },
         "theory": theory,
+        "target": target,
         "series": series(scene, recs),
         "performance": {
             "wall_s": out.wall_s,

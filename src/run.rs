@@ -1,11 +1,16 @@
 //! From a resolved scene to the replica records: builds the propagator's configuration in
 //! internal units, runs the replicas on the requested number of threads, and times the run.
 
-use crate::dsmc::{run_replicas, Control, Drive, DsmcConfig};
+use crate::dsmc::{Control, Drive, DsmcConfig};
 use crate::md::{self, MdConfig};
 use crate::observe::ReplicaRecord;
 use crate::scene::{Effects, Method, Mode, Scene};
 use crate::theory::{self, Coefficients};
+use crate::dsmc::Replica;
+use crate::observe::estimate;
+use crate::scene::SceneFile;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 /// How the white noise was set, in scene units.
@@ -19,6 +24,39 @@ pub struct NoiseSetting {
     pub source: &'static str,
 }
 
+/// Quantities a run can be asked to reach a relative standard error in.
+pub const TARGET_OBSERVABLES: [&str; 8] = ["D_over_DE", "r", "a20", "a02", "a11", "bbar", "zeta_star", "T"];
+
+/// Run until a relative standard error is reached (accuracy on demand).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Target {
+    pub observable: String,
+    pub rel_stderr: f64,
+}
+
+/// How a run is driven beyond its scene: checkpoints, a target error, a wall-time bound.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Write the full state to this file periodically (every `checkpoint_every_s`) and when
+    /// stopped; `--resume` continues from it.
+    pub checkpoint: Option<PathBuf>,
+    pub checkpoint_every_s: f64,
+    pub target: Option<Target>,
+    pub max_wall_s: Option<f64>,
+}
+
+/// What a target run reached.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TargetReport {
+    pub observable: String,
+    pub requested_rel_stderr: f64,
+    pub reached_rel_stderr: Option<f64>,
+    pub reached: bool,
+    pub reason: String,
+    pub collisions: u64,
+    pub wall_s: f64,
+}
+
 /// A finished (or stopped) run.
 #[derive(Clone, Debug)]
 pub struct Outcome {
@@ -30,6 +68,9 @@ pub struct Outcome {
     pub bytes_per_particle: f64,
     /// Run-level failure that stopped it (the records hold what was measured before).
     pub failure: Option<String>,
+    pub target: Option<TargetReport>,
+    /// Whether a wall-time bound cut the run short (the result is then valid but shorter).
+    pub wall_limited: bool,
 }
 
 /// A run that cannot start or fails.
@@ -95,6 +136,14 @@ pub fn noise_setting(scene: &Scene) -> Result<Option<NoiseSetting>, RunFailure> 
     }))
 }
 
+/// Memory available to the process (Linux `MemAvailable`), if known.
+fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
 /// The DSMC configuration of a scene.
 pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
     let eff = scene.effects();
@@ -120,6 +169,8 @@ pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
         r0: scene.r0,
         seed: scene.seed,
         series_every,
+        start: scene.start,
+        fault_nan_step: None,
     }
 }
 
@@ -155,28 +206,228 @@ fn in_pool<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Res
 
 /// Runs a scene: the replicas (DSMC) or independent runs (MD).
 pub fn run(scene: &Scene, ctl: &Control) -> Result<Outcome, RunFailure> {
+    run_with(scene, &SceneFile::default(), ctl, &RunOptions::default(), None)
+}
+
+/// The batch values of `observable` (a name of [`TARGET_OBSERVABLES`]).
+pub fn batch_value(observable: &str, b: &crate::observe::Batch) -> Option<f64> {
+    match observable {
+        "D_over_DE" => b.d_over_de,
+        "r" => b.r,
+        "a20" => Some(b.a20),
+        "a02" => b.a02,
+        "a11" => b.a11,
+        "bbar" => b.bbar,
+        "zeta_star" => Some(b.zeta_star),
+        "T" => Some(b.t),
+        _ => None,
+    }
+}
+
+/// The saved state of a DSMC run: the scene as given (flags merged in) and every replica.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Checkpoint {
+    magic: String,
+    version: String,
+    scene_file: String,
+    replicas: Vec<Replica>,
+}
+
+const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/1";
+
+fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(), String> {
+    let ck = Checkpoint {
+        magic: CHECKPOINT_MAGIC.into(),
+        version: crate::report::VERSION.into(),
+        scene_file: serde_json::to_string(file).map_err(|e| e.to_string())?,
+        replicas: reps.to_vec(),
+    };
+    let bytes = postcard::to_stdvec(&ck).map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
+    let tmp = path.with_extension("ckpt.tmp");
+    std::fs::write(&tmp, &bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| format!("cannot write checkpoint {}: {e}", path.display()))
+}
+
+/// Reads a checkpoint: the scene file it was made from and the replica states.
+pub fn read_checkpoint(path: &Path) -> Result<(SceneFile, Vec<Replica>), String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read checkpoint {}: {e}", path.display()))?;
+    let ck: Checkpoint = postcard::from_bytes(&bytes)
+        .map_err(|e| format!("{} is not a dsmc checkpoint ({e})", path.display()))?;
+    if ck.magic != CHECKPOINT_MAGIC {
+        return Err(format!("{} is not a dsmc checkpoint", path.display()));
+    }
+    if ck.version != crate::report::VERSION {
+        return Err(format!(
+            "checkpoint {} was written by dsmc {}, this is {}: resume with that version",
+            path.display(),
+            ck.version,
+            crate::report::VERSION
+        ));
+    }
+    let file = SceneFile::parse(&ck.scene_file).map_err(|e| e.to_string())?;
+    Ok((file, ck.replicas))
+}
+
+/// Runs a scene with options. `file` is the scene as given (saved in checkpoints); `resume`
+/// holds replica states from a checkpoint of the same scene.
+pub fn run_with(
+    scene: &Scene,
+    file: &SceneFile,
+    ctl: &Control,
+    opts: &RunOptions,
+    resume: Option<Vec<Replica>>,
+) -> Result<Outcome, RunFailure> {
     let effects = scene.effects();
     let noise = noise_setting(scene)?;
     let start = Instant::now();
-    let (result, threads, bytes) = match scene.method {
-        Method::Dsmc => {
-            let cfg = dsmc_config(scene, noise.as_ref());
-            let bytes = crate::gas::Gas::new(1, cfg.spin, cfg.track).bytes() as f64
-                * if scene.particles > cfg.block_size * 3 / 2 { 2.0 } else { 1.0 };
-            let (r, t) = in_pool(scene.threads, || run_replicas(&cfg, scene.replicas, ctl))?;
-            (Ok(r), t, bytes)
+    if scene.method == Method::Md {
+        if opts.checkpoint.is_some() || resume.is_some() || opts.target.is_some() {
+            return Err(RunFailure::BadInput(
+                "--checkpoint, --resume and --target-stderr work with the DSMC (method dsmc) only".into(),
+            ));
         }
-        Method::Md => {
-            let cfg = md_config(scene);
-            cfg.validate().map_err(|e| RunFailure::BadInput(e.to_string()))?;
-            let (r, t) = in_pool(scene.threads, || md::run_md_runs(&cfg, scene.replicas, ctl))?;
-            (r.map_err(|e| e.to_string()), t, 0.0)
+        let cfg = md_config(scene);
+        cfg.validate().map_err(|e| RunFailure::BadInput(e.to_string()))?;
+        let (r, threads) = in_pool(scene.threads, || md::run_md_runs(&cfg, scene.replicas, ctl))?;
+        let (records, failure) = match r {
+            Ok(r) => (r, None),
+            Err(e) => (Vec::new(), Some(e.to_string())),
+        };
+        return Ok(Outcome {
+            records,
+            effects,
+            noise,
+            wall_s: start.elapsed().as_secs_f64(),
+            threads,
+            bytes_per_particle: 0.0,
+            failure,
+            target: None,
+            wall_limited: false,
+        });
+    }
+    let mut cfg = dsmc_config(scene, noise.as_ref());
+    if opts.target.is_some() {
+        // run until the target is met (or the wall-time bound): the window is open-ended
+        cfg.window = f64::INFINITY;
+    }
+    let bytes = crate::gas::Gas::new(1, cfg.spin, cfg.track).bytes() as f64
+        * if scene.particles > cfg.block_size * 3 / 2 { 2.0 } else { 1.0 };
+    let need = bytes * scene.particles as f64 * scene.replicas as f64;
+    if let Some(avail) = available_memory() {
+        if need > 0.9 * avail {
+            return Err(RunFailure::BadInput(format!(
+                "particles = {} x replicas = {} needs {:.1} GB of particle data ({bytes} bytes per particle), more than the {:.1} GB available",
+                scene.particles,
+                scene.replicas,
+                need / 1e9,
+                avail / 1e9
+            )));
         }
+    }
+    let ((reps, target, failure, wall_limited), threads) = in_pool(scene.threads, || {
+        drive(&cfg, scene, file, ctl, opts, resume, start)
+    })?;
+    let records: Vec<ReplicaRecord> = reps
+        .into_iter()
+        .map(|r| {
+            let stopped = !r.done;
+            let mut rec = r.finish();
+            if stopped && rec.incomplete.is_none() && !wall_limited && target.as_ref().is_none_or(|t| !t.reached) {
+                rec.incomplete = Some("interrupted".into());
+            }
+            rec
+        })
+        .collect();
+    Ok(Outcome {
+        records,
+        effects,
+        noise,
+        wall_s: start.elapsed().as_secs_f64(),
+        threads,
+        bytes_per_particle: bytes,
+        failure,
+        target,
+        wall_limited,
+    })
+}
+
+type Driven = (Vec<Replica>, Option<TargetReport>, Option<String>, bool);
+
+/// Advances all replicas one batch at a time (in parallel), checking after each round the
+/// target error, the wall-time bound and whether a checkpoint is due.
+fn drive(
+    cfg: &DsmcConfig,
+    scene: &Scene,
+    file: &SceneFile,
+    ctl: &Control,
+    opts: &RunOptions,
+    resume: Option<Vec<Replica>>,
+    start: Instant,
+) -> Driven {
+    use rayon::prelude::*;
+    let mut reps: Vec<Replica> = match resume {
+        Some(r) => r,
+        None => (0..scene.replicas as u64).into_par_iter().map(|k| Replica::new(cfg, k)).collect(),
     };
-    let wall_s = start.elapsed().as_secs_f64();
-    let (records, failure) = match result {
-        Ok(r) => (r, None),
-        Err(e) => (Vec::new(), Some(e)),
-    };
-    Ok(Outcome { records, effects, noise, wall_s, threads, bytes_per_particle: bytes, failure })
+    let mut last_ck = Instant::now();
+    let mut failure = None;
+    let mut target_report = None;
+    let mut wall_limited = false;
+    let mut round = reps.iter().map(Replica::batches).min().unwrap_or(0);
+    loop {
+        round += 1;
+        reps.par_iter_mut().for_each(|r| r.advance(cfg, ctl, round));
+        let stopped = ctl.stop.load(Ordering::Relaxed);
+        let all_done = reps.iter().all(|r| r.done);
+        let elapsed = start.elapsed().as_secs_f64();
+        let over_wall = opts.max_wall_s.is_some_and(|w| elapsed >= w);
+        let mut target_met = false;
+        if let Some(t) = &opts.target {
+            let recs: Vec<&ReplicaRecord> = reps.iter().map(Replica::record).collect();
+            let vals: Vec<f64> = recs.iter().flat_map(|r| r.batches.iter().filter_map(|b| batch_value(&t.observable, b))).collect();
+            let e = estimate::Estimate::of(&vals);
+            // at least 10 batch values, so that the error bar itself is meaningful
+            let rel = e.filter(|e| e.samples >= 10).map(|e| e.rel());
+            target_met = rel.is_some_and(|x| x <= t.rel_stderr);
+            if target_met || over_wall || stopped || all_done {
+                let collisions = reps.iter().map(Replica::collisions).sum::<u64>();
+                target_report = Some(TargetReport {
+                    observable: t.observable.clone(),
+                    requested_rel_stderr: t.rel_stderr,
+                    reached_rel_stderr: e.map(|e| e.rel()),
+                    reached: target_met,
+                    reason: if target_met {
+                        "target reached".into()
+                    } else if over_wall {
+                        format!("stopped by --max-wall-s {} before the target", opts.max_wall_s.unwrap_or(0.0))
+                    } else if stopped {
+                        "interrupted before the target".into()
+                    } else {
+                        "the run ended before the target".into()
+                    },
+                    collisions,
+                    wall_s: elapsed,
+                });
+            }
+        }
+        let finished = all_done || stopped || over_wall || target_met;
+        if let Some(path) = &opts.checkpoint {
+            if finished || last_ck.elapsed().as_secs_f64() >= opts.checkpoint_every_s {
+                if let Err(e) = write_checkpoint(path, file, &reps) {
+                    failure = Some(e);
+                    break;
+                }
+                last_ck = Instant::now();
+            }
+        }
+        if finished {
+            wall_limited = over_wall && !target_met && !all_done;
+            if target_met || wall_limited {
+                reps.iter_mut().for_each(|r| r.done = true);
+            }
+            break;
+        }
+    }
+    (reps, target_report, failure, wall_limited)
 }

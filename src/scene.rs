@@ -133,6 +133,8 @@ pub struct SceneFile {
     /// Carry spin arrays even for smooth spheres (a test of the effect switch, not physics).
     pub force_spin: Option<bool>,
     pub series_points: Option<u64>,
+    /// Initial velocities: "maxwellian" (default), "one_hot" or "bimodal" (DSMC).
+    pub start: Option<crate::dsmc::Start>,
     /// Parameter lists or ranges: read by `dsmc sweep` (src/sweep.rs), refused by a single run.
     pub sweep: Option<serde_json::Value>,
 }
@@ -218,6 +220,7 @@ pub struct Scene {
     pub md: Option<MdSpec>,
     pub force_spin: bool,
     pub series_points: usize,
+    pub start: crate::dsmc::Start,
     /// Warnings about legal but unusual input (e.g. negative `eps`).
     #[serde(skip)]
     pub warnings: Vec<String>,
@@ -474,8 +477,36 @@ impl Scene {
             md,
             force_spin,
             series_points: series_points as usize,
+            start: f.start.unwrap_or_default(),
             warnings,
         })
+    }
+
+    /// Settings for a run to a target error: those whose systematic errors the accuracy study
+    /// (validation/README.md) found below 0.1 % in D/D_E and r. Returns what was changed.
+    pub fn adjust_for_target(&mut self) -> Vec<String> {
+        let mut changed = Vec::new();
+        let max_dtau = match self.mode {
+            Mode::Hcs => 1.0,
+            Mode::Thermostat => 0.25,
+        };
+        if self.dtau > max_dtau {
+            changed.push(format!("dtau {} -> {max_dtau}", self.dtau));
+            self.dtau = max_dtau;
+        }
+        if self.particles < 20_000 {
+            changed.push(format!("particles {} -> 20000", self.particles));
+            self.particles = 20_000;
+        }
+        if self.transient < 30.0 {
+            changed.push(format!("transient {} -> 30", self.transient));
+            self.transient = 30.0;
+        }
+        if self.batch < 10.0 {
+            changed.push(format!("batch {} -> 10", self.batch));
+            self.batch = 10.0;
+        }
+        changed
     }
 
     pub fn material(&self) -> Material {

@@ -23,6 +23,8 @@ fn cfg(eps: f64, beta: f64, n: usize, block: usize) -> DsmcConfig {
         r0: 1.0,
         seed: 3,
         series_every: 1,
+        start: dsmc::dsmc::Start::Maxwellian,
+        fault_nan_step: None,
     }
 }
 

@@ -54,15 +54,17 @@ fn elastic_rough_keeps_energy_and_momentum() {
 
 #[test]
 fn inelastic_rough_never_overlaps_and_keeps_momentum() {
-    let mat = Material::new(0.7, 0.5, 0.4).unwrap();
-    let cfg = dense(mat, 400, 0.1, 3);
+    // mildly inelastic and small enough (L = 10 mean free paths) to stay homogeneous: a
+    // clustered gas almost stops colliding and the loop below would take very long
+    let mat = Material::new(0.8, 0.5, 0.4).unwrap();
+    let cfg = dense(mat, 1000, 0.05, 3);
     let state = random_state(&cfg, 1).unwrap();
     let mut eng = Engine::new(mat, cfg.sigma, cfg.box_len, 0.0, state, 0.0).unwrap();
     let p0 = eng.momentum();
     let e0 = eng.energy();
     // a few rescalings on the way, as the driver does
     for _ in 0..5 {
-        let goal = eng.stats.collisions + 20_000;
+        let goal = eng.stats.collisions + 10_000;
         run_collisions(&mut eng, goal);
         let t = eng.v2sum() / (3.0 * cfg.particles as f64);
         eng.rescale(1.0 / t.sqrt(), [0.0; 3]);
@@ -70,7 +72,7 @@ fn inelastic_rough_never_overlaps_and_keeps_momentum() {
     let p1 = eng.momentum();
     let (_, _, dmin) = eng.closest_pair().unwrap();
     let dp = (0..3).map(|k| (p1[k] - p0[k]).abs()).fold(0.0, f64::max) / cfg.particles as f64;
-    println!("eps 0.7 beta 0.5: closest pair {dmin:.15}, momentum change {dp:.2e}, e0 {e0}");
+    println!("eps 0.8 beta 0.5: closest pair {dmin:.15}, momentum change {dp:.2e}, e0 {e0}");
     assert!(dmin > cfg.sigma * (1.0 - 1e-9), "overlap: closest pair at {dmin}");
     // rescaling multiplies the (round-off) momentum too; it stays at round-off level
     assert!(dp < 1e-10, "momentum change {dp:e}");
@@ -83,13 +85,13 @@ fn run_md_elastic_keeps_temperature_and_spacing() {
     cfg.transient = 5.0;
     cfg.window = 40.0;
     let rec = run_md(&cfg, 0, &Control::default()).unwrap();
-    let last = rec.series.last().unwrap();
-    assert!(last.log10_t.abs() < 1e-10, "elastic gas changed T: log10 T = {}", last.log10_t);
+    // T and R exchange energy in a rough gas; T + R (= 2 T0 initially) is what is kept
+    for p in &rec.series {
+        let total = 10f64.powf(p.log10_t) + 10f64.powf(p.log10_r_temp.unwrap());
+        assert!((total - 2.0).abs() < 1e-10, "elastic gas changed T + R: {total} at tau {}", p.tau);
+    }
     assert!(rec.batches.len() >= 3);
     assert!(rec.incomplete.is_none());
-    for b in &rec.batches {
-        assert!(b.zeta_star.abs() < 1e-9, "elastic zeta* = {}", b.zeta_star);
-    }
 }
 
 #[test]

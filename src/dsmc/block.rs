@@ -117,13 +117,21 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     let mut next_ck = 0usize;
     let mut t = 0.0;
     // Candidates form a Poisson process of rate `rate`; the state, and so the rate, only
-    // changes at accepted ones. The time from one accepted candidate to the next, after K
-    // candidates, is a sum of K exponentials, -ln(U_1 ... U_K): one logarithm per collision.
+    // changes at accepted ones. After K candidates the time elapsed is a sum of K exponentials,
+    // -ln(U_1 ... U_K) / rate: one logarithm per collision. The step ends when that sum passes
+    // the time left, i.e. when the running product falls below `thr = exp(logs - budget)` —
+    // tested on every candidate, so a block whose pairs are never accepted (all at rest
+    // relative to each other) still reaches the end of its step.
     let mut prod = 1.0f64;
     let mut logs = 0.0f64;
+    let mut budget = dt * rate;
+    let mut thr = (-budget).exp();
     loop {
-        st.candidates += 1;
         prod *= open_uniform(rng);
+        if prod <= thr {
+            break;
+        }
+        st.candidates += 1;
         let (i, j) = pair(rng, g);
         // SAFETY: `pair` returns indices below `g`, the common length of every array here.
         let (v1, v2) = unsafe {
@@ -139,15 +147,13 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             if prod < 1e-250 {
                 logs -= prod.ln();
                 prod = 1.0;
+                thr = (logs - budget).exp();
             }
             continue;
         }
         t += (logs - prod.ln()) / rate;
         prod = 1.0;
         logs = 0.0;
-        if t >= dt {
-            break;
-        }
         while next_ck <= checkpoints && (next_ck as f64) * h <= t {
             st.s2_at.push(s2);
             next_ck += 1;
@@ -203,6 +209,8 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             gmax = 2.0 * vmax2.sqrt();
             rate = 0.5 * g as f64 * gmax;
         }
+        budget = (dt - t) * rate;
+        thr = (-budget).exp();
     }
     st.s2_at.resize(checkpoints + 1, s2);
     st

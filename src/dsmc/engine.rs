@@ -51,6 +51,47 @@ pub struct DsmcConfig {
     pub seed: u64,
     /// Keep one series point every this many steps.
     pub series_every: usize,
+    /// The initial velocity distribution.
+    pub start: Start,
+    /// Fault injection for the tests of the non-finite guard: a NaN velocity at this step.
+    pub fault_nan_step: Option<u64>,
+}
+
+/// Initial velocity distributions (all centred exactly and scaled to `T = 1`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Start {
+    /// Maxwellian velocities.
+    #[default]
+    Maxwellian,
+    /// All the energy in one particle (far from equilibrium: a test of the majorant).
+    OneHot,
+    /// Two speeds: half the particles at 1/4 of the other half's (random directions).
+    Bimodal,
+}
+
+impl DsmcConfig {
+    /// The defaults of a plain HCS run of `particles` spheres of `material` (tests, benchmarks).
+    pub fn defaults(material: Material, particles: usize) -> DsmcConfig {
+        DsmcConfig {
+            material,
+            particles,
+            drive: Drive::Cooling,
+            spin: !material.is_smooth(),
+            track: true,
+            dtau: 1.0,
+            block_size: 4096,
+            chunks: 16,
+            transient: 30.0,
+            window: 200.0,
+            batch: 10.0,
+            r0: 1.0,
+            seed: 1,
+            series_every: 1,
+            start: Start::Maxwellian,
+            fault_nan_step: None,
+        }
+    }
 }
 
 /// Why a replica could not go on (recorded in its `incomplete` field).
@@ -196,6 +237,9 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
         }
     }
     let mut noise = (plan.kick_sd > 0.0).then(|| stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64));
+    if cfg.fault_nan_step == Some(plan.step) && b == 0 && !view.is_empty() {
+        view.v[0][0] = f64::NAN;
+    }
     let prep = prepare_block::<SPIN>(view, plan.lambda, plan.shift, noise.as_mut().map(|r| (plan.kick_sd, r)));
     rep.moments = prep.moments;
     rep.kick = prep.kick;
@@ -269,6 +313,24 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
             *x = rng.sample(StandardNormal);
         }
     }
+    match cfg.start {
+        Start::Maxwellian => {}
+        Start::OneHot => {
+            for k in 0..3 {
+                gas.v[k].iter_mut().skip(1).for_each(|x| *x = 0.0);
+            }
+        }
+        Start::Bimodal => {
+            for i in 0..n {
+                let v = [gas.v[0][i], gas.v[1][i], gas.v[2][i]];
+                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(f64::MIN_POSITIVE);
+                let speed = if i % 2 == 0 { 1.0 } else { 0.25 };
+                for k in 0..3 {
+                    gas.v[k][i] = speed * v[k] / len;
+                }
+            }
+        }
+    }
     for k in 0..3 {
         let mean = crate::observe::Sum::of(gas.v[k].iter().copied()) / n as f64;
         gas.v[k].iter_mut().for_each(|x| *x -= mean);
@@ -291,19 +353,314 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
     gas
 }
 
-/// Runs one replica from its initial state.
+/// One replica's complete dynamical state between two steps: the particles, the clocks, the
+/// pending transform, the batch being filled and the record so far. Serialisable, so that a
+/// checkpoint restores it exactly; random streams are pure functions of (seed, replica, step,
+/// block), so no generator state needs saving.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Replica {
+    pub replica: u64,
+    gas: Gas,
+    step: u64,
+    tau: f64,
+    /// `ln` of the physical velocity unit in internal units (HCS rescaling).
+    ln_v: f64,
+    t_int: f64,
+    lambda: f64,
+    shift: [f64; 3],
+    in_window: bool,
+    window_start_coll: u64,
+    batch: BatchAcc,
+    batch_index: usize,
+    lag_sum: Vec<(f64, f64)>,
+    lag_batches: usize,
+    counters: Counters,
+    rec: ReplicaRecord,
+    /// The window is complete (or the run failed: `rec.incomplete` says why).
+    pub done: bool,
+    /// Scratch buffer of the block exchange (not part of the state).
+    #[serde(skip)]
+    scratch: Gas,
+}
+
+impl Replica {
+    pub fn new(cfg: &DsmcConfig, replica: u64) -> Replica {
+        let t0 = std::time::Instant::now();
+        let gas = initial_gas(cfg, replica);
+        let steps_per_batch = steps_per_batch(cfg);
+        let mut r = Replica {
+            replica,
+            gas,
+            step: 0,
+            tau: 0.0,
+            ln_v: 0.0,
+            t_int: 1.0,
+            lambda: 1.0,
+            shift: [0.0; 3],
+            in_window: false,
+            window_start_coll: 0,
+            batch: BatchAcc::default(),
+            batch_index: 0,
+            lag_sum: vec![(0.0, 0.0); steps_per_batch],
+            lag_batches: 0,
+            counters: Counters::default(),
+            rec: ReplicaRecord::default(),
+            done: false,
+            scratch: Gas::default(),
+        };
+        r.rec.timing.init_s = t0.elapsed().as_secs_f64();
+        r
+    }
+
+    /// Completed batches of the window so far.
+    pub fn batches(&self) -> usize {
+        self.rec.batches.len()
+    }
+
+    pub fn record(&self) -> &ReplicaRecord {
+        &self.rec
+    }
+
+    /// Whether this state holds `particles` particles (a check of a checkpoint against its scene).
+    pub fn matches(&self, particles: usize) -> bool {
+        self.gas.len() == particles
+    }
+
+    /// Collisions performed so far.
+    pub fn collisions(&self) -> u64 {
+        self.counters.collisions
+    }
+
+    /// Steps until the window is complete, `batches` batches are done, or `ctl.stop` is set
+    /// (the state then stays consistent, between two steps).
+    pub fn advance(&mut self, cfg: &DsmcConfig, ctl: &Control, batches: usize) {
+        let t0 = std::time::Instant::now();
+        match (cfg.spin, cfg.track) {
+            (true, true) => self.advance_impl::<true, true>(cfg, ctl, batches),
+            (true, false) => self.advance_impl::<true, false>(cfg, ctl, batches),
+            (false, true) => self.advance_impl::<false, true>(cfg, ctl, batches),
+            (false, false) => self.advance_impl::<false, false>(cfg, ctl, batches),
+        }
+        self.rec.timing.step_s += t0.elapsed().as_secs_f64();
+    }
+
+    /// The record, with the counters and the averaged MSD against lag filled in.
+    pub fn finish(mut self) -> ReplicaRecord {
+        let nf = self.gas.len() as f64;
+        let c = &mut self.counters;
+        if self.lag_batches > 0 {
+            let k = self.lag_batches as f64;
+            self.rec.msd_lag = self.lag_sum.iter().map(|(t, x)| (t / k, x / k)).collect();
+        }
+        c.window_tau = self.rec.batches.iter().map(|b| b.tau_len).sum();
+        if self.in_window && c.window_collisions_pp == 0.0 {
+            c.window_collisions_pp = 2.0 * (c.collisions - self.window_start_coll) as f64 / nf;
+        }
+        self.rec.counters = *c;
+        self.rec
+    }
+
+    fn advance_impl<const SPIN: bool, const TRACK: bool>(&mut self, cfg: &DsmcConfig, ctl: &Control, batches: usize) {
+        let n = cfg.particles;
+        let nf = n as f64;
+        let lay = Layout::new(n, cfg.block_size);
+        if lay.m > 1 && self.scratch.len() != n {
+            self.scratch = Gas::new(n, SPIN, TRACK);
+        }
+        let chunks = cfg.chunks.clamp(1, lay.base.max(1));
+        let steps_per_batch = steps_per_batch(cfg);
+        let sqrt_pi = std::f64::consts::PI.sqrt();
+        let q = cfg.material.q;
+        let kick_var_rate = match cfg.drive {
+            Drive::Cooling => 0.0,
+            Drive::WhiteNoise { chi2 } => chi2,
+        };
+        let replica = self.replica;
+        while !self.done && self.rec.batches.len() < batches {
+            if ctl.stop.load(Ordering::Relaxed) {
+                return;
+            }
+            let step = self.step;
+            let c = &mut self.counters;
+            let coll_pp = 2.0 * c.collisions as f64 / nf;
+            let reset_tracks = !self.in_window && coll_pp >= cfg.transient;
+            if reset_tracks {
+                self.in_window = true;
+                self.window_start_coll = c.collisions;
+                c.transient_collisions_pp = coll_pp;
+                c.transient_tau = self.tau;
+            }
+            let dt = cfg.dtau * sqrt_pi / (4.0 * self.t_int.sqrt());
+            let segment_end = self.in_window && self.batch.steps + 1 == steps_per_batch;
+            let plan = StepPlan {
+                step,
+                dt,
+                lambda: self.lambda,
+                shift: self.shift,
+                kick_sd: (0.5 * kick_var_rate * dt).sqrt(),
+                reset_tracks,
+                segment_end,
+                with_prev: self.batch_index > 0,
+            };
+            let offsets: Vec<usize> = if lay.m > 1 {
+                let mut r = stream(cfg.seed, replica, Purpose::Mixing, step, 0);
+                (0..chunks).map(|_| ((r.next_u64() as u128 * lay.m as u128) >> 64) as usize).collect()
+            } else {
+                Vec::new()
+            };
+            let reports: Vec<BlockReport> = if lay.m > 1 {
+                let src = (&self.gas, &lay, offsets.as_slice());
+                let out = views(&mut self.scratch, &lay)
+                    .into_par_iter()
+                    .enumerate()
+                    .map(|(b, mut view)| block_step::<SPIN, TRACK>(cfg, replica, b, &mut view, Some(src), &plan))
+                    .collect();
+                std::mem::swap(&mut self.gas, &mut self.scratch);
+                out
+            } else {
+                let mut vs = views(&mut self.gas, &lay);
+                vec![block_step::<SPIN, TRACK>(cfg, replica, 0, &mut vs[0], None, &plan)]
+            };
+            // --- combine, in block order (deterministic whatever the thread count)
+            let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
+            let snap: Snapshot = m.snapshot(q, SPIN);
+            let mut s2_at = vec![0.0; CHECKPOINTS + 1];
+            let mut kick_sum = [0.0; 3];
+            let (mut x2, mut seg_q) = (0.0, 0.0);
+            for r in &reports {
+                c.candidates += r.coll.candidates;
+                c.collisions += r.coll.collisions;
+                c.majorant_violations += r.coll.violations;
+                for (acc, x) in s2_at.iter_mut().zip(&r.coll.s2_at) {
+                    *acc += x;
+                }
+                for k in 0..3 {
+                    kick_sum[k] += r.kick[k];
+                }
+                x2 += r.x2;
+                seg_q += r.seg_q;
+            }
+            ctl.collisions.fetch_add(reports.iter().map(|r| r.coll.collisions).sum(), Ordering::Relaxed);
+            let t_start = snap.t;
+            let s_start = s2_at[0];
+            let s_end = s2_at[CHECKPOINTS];
+            // Non-finite guard: stop, keep what was measured, say where and what.
+            let bad = if !(t_start.is_finite() && t_start > 0.0) {
+                Some("translational temperature (velocities)")
+            } else if !s_end.is_finite() {
+                Some("translational energy after the collisions")
+            } else if snap.rot.is_some_and(|r| !r.r_temp.is_finite()) {
+                Some("rotational temperature (spins)")
+            } else if TRACK && !x2.is_finite() {
+                Some("tracer displacements")
+            } else {
+                None
+            };
+            if let Some(quantity) = bad {
+                self.rec.incomplete = Some(RunError::NonFinite { replica, step, quantity }.to_string());
+                self.done = true;
+                return;
+            }
+            let sq: Vec<f64> = s2_at.iter().map(|s| (s / (3.0 * nf)).sqrt()).collect();
+            let dtau = 4.0 / sqrt_pi * simpson(&sq, dt / CHECKPOINTS as f64);
+            let ln_v = self.ln_v;
+            let ln_t_phys = 2.0 * ln_v + t_start.ln();
+            if step as usize % cfg.series_every.max(1) == 0 {
+                self.rec.series.push(SeriesPoint {
+                    tau: self.tau,
+                    collisions_pp: coll_pp,
+                    log10_t: ln_t_phys / std::f64::consts::LN_10,
+                    log10_r_temp: snap.rot.map(|r| (2.0 * ln_v + r.r_temp.ln()) / std::f64::consts::LN_10),
+                    r: snap.rot.map(|r| r.r),
+                    a20: snap.a20,
+                    a02: snap.rot.map(|r| r.a02),
+                    a11: snap.rot.map(|r| r.a11),
+                    bbar: snap.rot.map(|r| r.bbar),
+                });
+            }
+            if self.in_window {
+                let b = &mut self.batch;
+                b.steps += 1;
+                b.tau += dtau;
+                b.t += ln_t_phys.exp();
+                b.a20 += snap.a20;
+                if let Some(r) = snap.rot {
+                    for (acc, x) in b.rot.iter_mut().zip([r.r, r.a02, r.a11, r.bbar]) {
+                        *acc += x;
+                    }
+                }
+                b.ln_t_loss += (s_end / s_start).ln();
+                if TRACK {
+                    b.x2_by_lag.push((b.tau, x2 / nf * 8.0 / std::f64::consts::PI));
+                }
+                if b.steps == steps_per_batch {
+                    let k = b.steps as f64;
+                    let rot = SPIN.then(|| b.rot.map(|x| x / k));
+                    let d = (TRACK && self.batch_index > 0)
+                        .then(|| 2.0 / 9.0 * (seg_q / nf) * (8.0 / std::f64::consts::PI) / b.tau);
+                    self.rec.batches.push(Batch {
+                        tau_len: b.tau,
+                        t: b.t / k,
+                        a20: b.a20 / k,
+                        r: rot.map(|x| x[0]),
+                        a02: rot.map(|x| x[1]),
+                        a11: rot.map(|x| x[2]),
+                        bbar: rot.map(|x| x[3]),
+                        zeta_star: -0.75 * b.ln_t_loss / b.tau,
+                        d_over_de: d,
+                    });
+                    if TRACK {
+                        for (acc, x) in self.lag_sum.iter_mut().zip(&b.x2_by_lag) {
+                            acc.0 += x.0;
+                            acc.1 += x.1;
+                        }
+                        self.lag_batches += 1;
+                    }
+                    self.batch = BatchAcc::default();
+                    self.batch_index += 1;
+                    let window_pp = 2.0 * (c.collisions - self.window_start_coll) as f64 / nf;
+                    if window_pp >= cfg.window {
+                        c.window_collisions_pp = window_pp;
+                        self.done = true;
+                    }
+                }
+            }
+            // --- the next step's transform: momentum is conserved by collisions, so the mean
+            // after the step is the mean before it plus the kicks, all removed (pitfall 2; under
+            // noise this removes the mean kick)
+            let total_v = [m.v[0] + kick_sum[0], m.v[1] + kick_sum[1], m.v[2] + kick_sum[2]];
+            self.shift = [total_v[0] / nf, total_v[1] / nf, total_v[2] / nf];
+            let t_end = s_end / (3.0 * nf);
+            match cfg.drive {
+                Drive::Cooling => {
+                    self.lambda = if t_end > 0.0 { 1.0 / t_end.sqrt() } else { 1.0 };
+                    self.ln_v -= self.lambda.ln();
+                    self.t_int = 1.0;
+                }
+                Drive::WhiteNoise { .. } => {
+                    self.lambda = 1.0;
+                    self.t_int = t_end.max(f64::MIN_POSITIVE);
+                }
+            }
+            self.tau += dtau;
+            self.step += 1;
+            c.steps = self.step;
+        }
+    }
+}
+
+fn steps_per_batch(cfg: &DsmcConfig) -> usize {
+    ((cfg.batch / cfg.dtau).round() as usize).max(1)
+}
+
+/// Runs one replica from its initial state to the end of its window.
 pub fn run_replica(cfg: &DsmcConfig, replica: u64, ctl: &Control) -> ReplicaRecord {
-    let t0 = std::time::Instant::now();
-    let gas = initial_gas(cfg, replica);
-    let init_s = t0.elapsed().as_secs_f64();
-    let mut rec = match (cfg.spin, cfg.track) {
-        (true, true) => run::<true, true>(cfg, replica, gas, ctl),
-        (true, false) => run::<true, false>(cfg, replica, gas, ctl),
-        (false, true) => run::<false, true>(cfg, replica, gas, ctl),
-        (false, false) => run::<false, false>(cfg, replica, gas, ctl),
-    };
-    rec.timing = crate::observe::Timing { init_s, step_s: t0.elapsed().as_secs_f64() - init_s };
-    rec
+    let mut r = Replica::new(cfg, replica);
+    r.advance(cfg, ctl, usize::MAX);
+    if !r.done && ctl.stop.load(Ordering::Relaxed) {
+        r.rec.incomplete = Some("interrupted".into());
+    }
+    r.finish()
 }
 
 fn simpson(ys: &[f64], h: f64) -> f64 {
@@ -316,7 +673,7 @@ fn simpson(ys: &[f64], h: f64) -> f64 {
 }
 
 /// Batch accumulator.
-#[derive(Default)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 struct BatchAcc {
     steps: usize,
     tau: f64,
@@ -325,213 +682,4 @@ struct BatchAcc {
     rot: [f64; 4],
     ln_t_loss: f64,
     x2_by_lag: Vec<(f64, f64)>,
-}
-
-fn run<const SPIN: bool, const TRACK: bool>(
-    cfg: &DsmcConfig,
-    replica: u64,
-    mut a: Gas,
-    ctl: &Control,
-) -> ReplicaRecord {
-    let n = cfg.particles;
-    let nf = n as f64;
-    let lay = Layout::new(n, cfg.block_size);
-    let mut bbuf = if lay.m > 1 { Gas::new(n, SPIN, TRACK) } else { Gas::default() };
-    let chunks = cfg.chunks.clamp(1, lay.base.max(1));
-    let steps_per_batch = ((cfg.batch / cfg.dtau).round() as usize).max(1);
-    let sqrt_pi = std::f64::consts::PI.sqrt();
-    let q = cfg.material.q;
-    let kick_var_rate = match cfg.drive {
-        Drive::Cooling => 0.0,
-        Drive::WhiteNoise { chi2 } => chi2,
-    };
-    let mut rec = ReplicaRecord::default();
-    let mut c = Counters::default();
-    let (mut tau, mut ln_v, mut t_int) = (0.0f64, 0.0f64, 1.0f64);
-    let mut lambda = 1.0;
-    let mut shift = [0.0; 3];
-    let mut in_window = false;
-    let mut window_start_coll = 0u64;
-    let mut batch = BatchAcc::default();
-    let mut batch_index = 0usize;
-    let mut lag_sum: Vec<(f64, f64)> = vec![(0.0, 0.0); steps_per_batch];
-    let mut lag_batches = 0usize;
-    let mut step: u64 = 0;
-    loop {
-        if ctl.stop.load(Ordering::Relaxed) {
-            rec.incomplete = Some("interrupted".into());
-            break;
-        }
-        let coll_pp = 2.0 * c.collisions as f64 / nf;
-        let reset_tracks = !in_window && coll_pp >= cfg.transient;
-        if reset_tracks {
-            in_window = true;
-            window_start_coll = c.collisions;
-            c.transient_collisions_pp = coll_pp;
-            c.transient_tau = tau;
-        }
-        let dt = cfg.dtau * sqrt_pi / (4.0 * t_int.sqrt());
-        let segment_end = in_window && batch.steps + 1 == steps_per_batch;
-        let plan = StepPlan {
-            step,
-            dt,
-            lambda,
-            shift,
-            kick_sd: (0.5 * kick_var_rate * dt).sqrt(),
-            reset_tracks,
-            segment_end,
-            with_prev: batch_index > 0,
-        };
-        let offsets: Vec<usize> = if lay.m > 1 {
-            let mut r = stream(cfg.seed, replica, Purpose::Mixing, step, 0);
-            (0..chunks).map(|_| ((r.next_u64() as u128 * lay.m as u128) >> 64) as usize).collect()
-        } else {
-            Vec::new()
-        };
-        let reports: Vec<BlockReport> = if lay.m > 1 {
-            let src = (&a, &lay, offsets.as_slice());
-            views(&mut bbuf, &lay)
-                .into_par_iter()
-                .enumerate()
-                .map(|(b, mut view)| block_step::<SPIN, TRACK>(cfg, replica, b, &mut view, Some(src), &plan))
-                .collect()
-        } else {
-            let mut vs = views(&mut a, &lay);
-            vec![block_step::<SPIN, TRACK>(cfg, replica, 0, &mut vs[0], None, &plan)]
-        };
-        if lay.m > 1 {
-            std::mem::swap(&mut a, &mut bbuf);
-        }
-        // --- combine, in block order (deterministic whatever the thread count)
-        let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
-        let snap: Snapshot = m.snapshot(q, SPIN);
-        let mut s2_at = vec![0.0; CHECKPOINTS + 1];
-        let mut kick_sum = [0.0; 3];
-        let (mut x2, mut seg_q) = (0.0, 0.0);
-        for r in &reports {
-            c.candidates += r.coll.candidates;
-            c.collisions += r.coll.collisions;
-            c.majorant_violations += r.coll.violations;
-            for (acc, x) in s2_at.iter_mut().zip(&r.coll.s2_at) {
-                *acc += x;
-            }
-            for k in 0..3 {
-                kick_sum[k] += r.kick[k];
-            }
-            x2 += r.x2;
-            seg_q += r.seg_q;
-        }
-        ctl.collisions.fetch_add(reports.iter().map(|r| r.coll.collisions).sum(), Ordering::Relaxed);
-        let t_start = snap.t;
-        let s_start = s2_at[0];
-        let s_end = s2_at[CHECKPOINTS];
-        // Non-finite guard: stop, keep what was measured, say where and what.
-        let bad = if !(t_start.is_finite() && t_start > 0.0) {
-            Some("translational temperature (velocities)")
-        } else if !s_end.is_finite() {
-            Some("translational energy after the collisions")
-        } else if snap.rot.is_some_and(|r| !r.r_temp.is_finite()) {
-            Some("rotational temperature (spins)")
-        } else if TRACK && !x2.is_finite() {
-            Some("tracer displacements")
-        } else {
-            None
-        };
-        if let Some(quantity) = bad {
-            rec.incomplete = Some(RunError::NonFinite { replica, step, quantity }.to_string());
-            break;
-        }
-        let sq: Vec<f64> = s2_at.iter().map(|s| (s / (3.0 * nf)).sqrt()).collect();
-        let dtau = 4.0 / sqrt_pi * simpson(&sq, dt / CHECKPOINTS as f64);
-        let ln_t_phys = 2.0 * ln_v + t_start.ln();
-        let point = SeriesPoint {
-            tau,
-            collisions_pp: coll_pp,
-            log10_t: ln_t_phys / std::f64::consts::LN_10,
-            log10_r_temp: snap.rot.map(|r| (2.0 * ln_v + r.r_temp.ln()) / std::f64::consts::LN_10),
-            r: snap.rot.map(|r| r.r),
-            a20: snap.a20,
-            a02: snap.rot.map(|r| r.a02),
-            a11: snap.rot.map(|r| r.a11),
-            bbar: snap.rot.map(|r| r.bbar),
-        };
-        if step as usize % cfg.series_every.max(1) == 0 {
-            rec.series.push(point);
-        }
-        if in_window {
-            batch.steps += 1;
-            batch.tau += dtau;
-            batch.t += ln_t_phys.exp();
-            batch.a20 += snap.a20;
-            if let Some(r) = snap.rot {
-                for (acc, x) in batch.rot.iter_mut().zip([r.r, r.a02, r.a11, r.bbar]) {
-                    *acc += x;
-                }
-            }
-            batch.ln_t_loss += (s_end / s_start).ln();
-            if TRACK {
-                batch.x2_by_lag.push((batch.tau, x2 / nf * 8.0 / std::f64::consts::PI));
-            }
-            if batch.steps == steps_per_batch {
-                let k = batch.steps as f64;
-                let rot = SPIN.then(|| batch.rot.map(|x| x / k));
-                let d = (TRACK && batch_index > 0)
-                    .then(|| 2.0 / 9.0 * (seg_q / nf) * (8.0 / std::f64::consts::PI) / batch.tau);
-                rec.batches.push(Batch {
-                    tau_len: batch.tau,
-                    t: batch.t / k,
-                    a20: batch.a20 / k,
-                    r: rot.map(|x| x[0]),
-                    a02: rot.map(|x| x[1]),
-                    a11: rot.map(|x| x[2]),
-                    bbar: rot.map(|x| x[3]),
-                    zeta_star: -0.75 * batch.ln_t_loss / batch.tau,
-                    d_over_de: d,
-                });
-                if TRACK {
-                    for (acc, x) in lag_sum.iter_mut().zip(&batch.x2_by_lag) {
-                        acc.0 += x.0;
-                        acc.1 += x.1;
-                    }
-                    lag_batches += 1;
-                }
-                batch = BatchAcc::default();
-                batch_index += 1;
-                let window_pp = 2.0 * (c.collisions - window_start_coll) as f64 / nf;
-                if window_pp >= cfg.window {
-                    c.window_collisions_pp = window_pp;
-                    break;
-                }
-            }
-        }
-        // --- the next step's transform
-        let total_v = [m.v[0] + kick_sum[0], m.v[1] + kick_sum[1], m.v[2] + kick_sum[2]];
-        // momentum is conserved by collisions: the mean after the step is the mean before it
-        // plus the kicks, all of which are removed (pitfall 2; noise: the mean kick is removed)
-        shift = [total_v[0] / nf, total_v[1] / nf, total_v[2] / nf];
-        let t_end = s_end / (3.0 * nf);
-        match cfg.drive {
-            Drive::Cooling => {
-                lambda = if t_end > 0.0 { 1.0 / t_end.sqrt() } else { 1.0 };
-                ln_v -= lambda.ln();
-                t_int = 1.0;
-            }
-            Drive::WhiteNoise { .. } => {
-                lambda = 1.0;
-                t_int = (s_end / (3.0 * nf)).max(f64::MIN_POSITIVE);
-            }
-        }
-        tau += dtau;
-        step += 1;
-        c.steps = step;
-    }
-    if lag_batches > 0 {
-        rec.msd_lag = lag_sum.iter().map(|(t, x)| (t / lag_batches as f64, x / lag_batches as f64)).collect();
-    }
-    c.window_tau = rec.batches.iter().map(|b| b.tau_len).sum();
-    if c.window_collisions_pp == 0.0 {
-        c.window_collisions_pp = 2.0 * (c.collisions - window_start_coll) as f64 / nf;
-    }
-    rec.counters = c;
-    rec
 }

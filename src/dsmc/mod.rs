@@ -3,8 +3,8 @@
 mod block;
 mod engine;
 
-pub use block::{collide_block, BlockView, CollisionStats};
-pub use engine::{initial_gas, run_replica, Control, Drive, DsmcConfig, RunError};
+pub use block::{collide_block, BlockStart, BlockView, CollisionStats};
+pub use engine::{initial_gas, run_replica, Control, Drive, DsmcConfig, Replica, RunError, Start};
 
 use crate::observe::ReplicaRecord;
 use rayon::prelude::*;

@@ -103,6 +103,9 @@ pub struct Engine {
     t: f64,
     tc_dt: f64,
     v2sum: f64,
+    /// `v2sum` when last summed afresh: the running sum is redone when it falls far below it
+    /// (a fast-cooling or collapsing gas would otherwise lose it to cancellation).
+    v2ref: f64,
     /// Velocities gathered for the observers (refreshed by [`Engine::velocities`]).
     vbuf: Vec<V3>,
     pub stats: EngineStats,
@@ -193,6 +196,7 @@ impl Engine {
             t: 0.0,
             tc_dt,
             v2sum,
+            v2ref: v2sum,
             vbuf: Vec::new(),
             stats: EngineStats::default(),
         };
@@ -221,6 +225,9 @@ impl Engine {
     }
     pub fn cells_per_side(&self) -> usize {
         self.m
+    }
+    pub fn cell_width(&self) -> f64 {
+        self.cw
     }
     /// Current velocities (gathered into a buffer owned by the engine).
     pub fn velocities(&mut self) -> &[V3] {
@@ -483,6 +490,10 @@ impl Engine {
         self.p[i].b.v = vi;
         self.p[j].b.v = vj;
         self.v2sum += norm2(vi) + norm2(vj) - before;
+        if self.v2sum < 1e-6 * self.v2ref {
+            self.v2sum = self.p.iter().map(|p| norm2(p.b.v)).sum();
+            self.v2ref = self.v2sum;
+        }
         self.p[i].s.count = self.p[i].s.count.wrapping_add(1);
         self.p[j].s.count = self.p[j].s.count.wrapping_add(1);
         self.p[i].s.last_coll = self.t;
@@ -558,6 +569,7 @@ impl Engine {
         }
         self.t = 0.0;
         self.v2sum = self.p.iter().map(|p| norm2(p.b.v)).sum();
+        self.v2ref = self.v2sum;
         self.rebuild();
     }
 

@@ -129,13 +129,13 @@ impl MdConfig {
             return Err(bad("batch", self.batch, "> 0"));
         }
         // eps <= 0 leaves approaching spheres approaching: no event-driven dynamics exists
-        if !(self.material.eps > 0.0) {
+        if self.material.eps <= 0.0 {
             return Err(bad("eps", self.material.eps, "(0, 1] for MD"));
         }
-        if let Some(tc) = self.tc_time {
-            if !(tc.is_finite() && tc >= 0.0) {
-                return Err(bad("tc_time", tc, ">= 0 (0: TC model off)"));
-            }
+        if let Some(tc) = self.tc_time
+            && !(tc.is_finite() && tc >= 0.0)
+        {
+            return Err(bad("tc_time", tc, ">= 0 (0: TC model off)"));
         }
         let phi = self.packing_fraction();
         if phi > MAX_RANDOM_PACKING {

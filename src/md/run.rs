@@ -20,13 +20,17 @@ pub const SAMPLE_DTAU: f64 = 0.5;
 pub const DEFAULT_TC: f64 = 1e-5;
 /// Engine cells about this many mean interparticle spacings `n^(-1/3)` wide (never less than
 /// `sigma`): fastest in examples/md_bench.rs at the paper's density.
-const CELL_SPACINGS: f64 = 1.0;
+const CELL_SPACINGS: f64 = 0.65;
 /// A sample interval with this many times the collisions of a homogeneous gas is a collapse.
 const STALL_FACTOR: f64 = 100.0;
 /// Homogeneity thresholds: window means of `|rho_k|^2/N` at the smallest `k` and of the cell
 /// occupation variance over its mean, relative to their Poisson values.
 const MAX_STRUCTURE: f64 = 2.0;
 const MAX_CELL_VARIANCE: f64 = 1.5;
+/// A batch's worth of samples in a row with under this fraction of the collisions of a
+/// homogeneous gas ends the run (marked incomplete): the energy sits in a collective flow, the
+/// gas is far from homogeneous, and the window in collisions per particle would take forever.
+const STARVE_FRACTION: f64 = 0.01;
 
 /// How homogeneous the gas stayed over the measurement window.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
@@ -63,8 +67,12 @@ pub struct MdExtras {
 
 /// One run from its random initial state, with its extras.
 pub fn run_md_with_extras(cfg: &MdConfig, run: u64, ctl: &Control) -> Result<(ReplicaRecord, MdExtras), MdError> {
+    let t0 = std::time::Instant::now();
     let state = super::random_state(cfg, run)?;
-    run_md_from_state(cfg, run, state, ctl)
+    let init_s = t0.elapsed().as_secs_f64();
+    let mut out = run_md_from_state(cfg, run, state, ctl)?;
+    out.0.timing.init_s += init_s;
+    Ok(out)
 }
 
 /// Moment sums of velocities and spins (blocks of 4096 combined with compensation).
@@ -107,6 +115,8 @@ struct Driver<'a> {
     tc: f64,
     tau: f64,
     rate: f64,
+    /// `rate` at `T = 1e-200 t0`.
+    rate_floor: f64,
     /// `ln` of the factor from internal to physical velocities (grows as the gas is rescaled).
     ln_v: f64,
     spin_on: bool,
@@ -139,10 +149,23 @@ impl Driver<'_> {
         Ok(())
     }
 
-    /// Processes events until `tau` reaches `target`; more than `limit` collisions is a collapse.
-    fn advance_to(&mut self, target: f64, limit: u64) -> Result<(), MdError> {
+    /// Processes events until `tau` reaches `target`; more than `limit` collisions, more than
+    /// `event_limit` events, or a vanishing temperature is a collapse (so the loop always ends).
+    fn advance_to(&mut self, target: f64, limit: u64, event_limit: u64) -> Result<(), MdError> {
         let start = self.eng.stats.collisions;
+        let expected = 0.5 * self.nf * SAMPLE_DTAU;
+        let mut events = 0u64;
         loop {
+            events += 1;
+            if events > event_limit {
+                return Err(MdError::Collapse {
+                    step: self.eng.stats.collisions,
+                    detail: format!(
+                        "{events} events within {SAMPLE_DTAU} tau without reaching the next sample (tau = {:.3})",
+                        self.tau
+                    ),
+                });
+            }
             let te = self.eng.next_time();
             let tau_e = self.tau + (te - self.eng.time()) * self.rate;
             if tau_e >= target {
@@ -154,6 +177,9 @@ impl Driver<'_> {
             self.tau = tau_e;
             if self.eng.step() == Event::Collision {
                 self.rate = self.kc * (self.cfg.mass * self.eng.v2sum() / (3.0 * self.nf)).sqrt();
+                // the TC duration follows the mean free time continuously: a collapse cools
+                // the gas by many decades within one sample
+                self.eng.set_tc(self.tc / self.rate);
                 let done = self.eng.stats.collisions - start;
                 if done > limit {
                     return Err(MdError::Collapse {
@@ -162,7 +188,7 @@ impl Driver<'_> {
                             "{done} collisions within {SAMPLE_DTAU} tau (a homogeneous gas has about {:.0}) \
                              at tau = {:.3}: an inelastic-collapse sequence or runaway clustering; \
                              enable or lengthen the TC model (tc_time), or lower the density",
-                            limit as f64 / STALL_FACTOR,
+                            expected,
                             self.tau
                         ),
                     });
@@ -172,6 +198,18 @@ impl Driver<'_> {
                         run: self.run,
                         step: self.eng.stats.collisions,
                         quantity: "translational temperature",
+                    });
+                }
+                // internal T is rescaled to t0 every batch: falling 200 decades within one
+                // sample is a collapse (and would underflow the moments)
+                if self.rate <= self.rate_floor {
+                    return Err(MdError::Collapse {
+                        step: self.eng.stats.collisions,
+                        detail: format!(
+                            "the temperature fell by over 200 decades within {SAMPLE_DTAU} tau ({done} collisions) \
+                             at tau = {:.3}: all relative motion is being dissipated",
+                            self.tau
+                        ),
                     });
                 }
             }
@@ -249,6 +287,7 @@ pub fn run_md_from_state(
     ctl: &Control,
 ) -> Result<(ReplicaRecord, MdExtras), MdError> {
     cfg.validate()?;
+    let clock = std::time::Instant::now();
     if state.pos.len() != cfg.particles {
         return Err(MdError::BadInput {
             field: "state",
@@ -265,6 +304,7 @@ pub fn run_md_from_state(
     let tc = cfg.tc_time.unwrap_or(super::DEFAULT_TC);
     let cell_target = CELL_SPACINGS * dens.powf(-1.0 / 3.0);
     let eng = Engine::new(cfg.material, cfg.sigma, cfg.box_len, cell_target, state, 0.0)?;
+    let init_s = clock.elapsed().as_secs_f64();
     let mut d = Driver {
         cfg,
         run,
@@ -275,6 +315,7 @@ pub fn run_md_from_state(
         tc,
         tau: 0.0,
         rate: 0.0,
+        rate_floor: coef / cfg.mass.sqrt() * (1e-200 * cfg.t0).sqrt(),
         ln_v: 0.0,
         spin_on: !cfg.material.is_smooth(),
         occupation: Vec::new(),
@@ -286,6 +327,9 @@ pub fn run_md_from_state(
     let spb = ((cfg.batch / SAMPLE_DTAU).ceil() as usize).max(1);
     let dts = cfg.batch / spb as f64;
     let limit = (STALL_FACTOR * 0.5 * nf * dts).ceil() as u64 + 1000;
+    // crossings per sample of a Maxwellian gas: N dts 3 <|v_x|> / (cw dtau/dt), T-independent
+    let crossings = nf * dts * 3.0 * (2.0 / (std::f64::consts::PI * cfg.mass)).sqrt() / (d.eng.cell_width() * d.kc);
+    let event_limit = (STALL_FACTOR * (0.5 * nf * dts + crossings + nf)).min(1e15) as u64 + 100_000;
     let q = cfg.material.q;
     let kx2 = d.kx * d.kx;
     let mut rec = ReplicaRecord::default();
@@ -310,6 +354,7 @@ pub fn run_md_from_state(
     };
     let mut reported = 0u64;
     let mut sample: u64 = 0;
+    let mut starved = 0usize;
     let mut m = d.moments();
     rec.series.push(d.point(&m.snapshot(q, d.spin_on)));
     loop {
@@ -330,11 +375,26 @@ pub fn run_md_from_state(
             batch_ln_t0 = 2.0 * d.ln_v + (d.t_internal(&m) / cfg.t0).ln();
         }
         let target = d.tau + dts;
-        let res = d.advance_to(target, limit);
+        let before = d.eng.stats.collisions;
+        let res = d.advance_to(target, limit, event_limit);
         ctl.collisions.fetch_add(d.eng.stats.collisions - reported, Ordering::Relaxed);
         reported = d.eng.stats.collisions;
         res?;
         sample += 1;
+        let expected = 0.5 * nf * dts;
+        if ((d.eng.stats.collisions - before) as f64) < STARVE_FRACTION * expected {
+            starved += 1;
+            if starved >= spb {
+                rec.incomplete = Some(format!(
+                    "collisions nearly stopped at tau = {:.1} (under {STARVE_FRACTION} of the homogeneous rate \
+                     for {spb} samples): the gas is no longer homogeneous",
+                    d.tau
+                ));
+                break;
+            }
+        } else {
+            starved = 0;
+        }
         d.set_rate()?;
         m = d.moments();
         let snap = m.snapshot(q, d.spin_on);
@@ -342,7 +402,7 @@ pub fn run_md_from_state(
             return Err(MdError::NonFinite { run, step: d.eng.stats.collisions, quantity: "velocity moments" });
         }
         let point = d.point(&snap);
-        if sample % cfg.series_every.max(1) as u64 == 0 {
+        if sample.is_multiple_of(cfg.series_every.max(1) as u64) {
             rec.series.push(point);
         }
         since_rescale += 1;
@@ -430,6 +490,8 @@ pub fn run_md_from_state(
         c.window_collisions_pp = 2.0 * (d.eng.stats.collisions - window_start_coll) as f64 / nf;
     }
     rec.counters = c;
+    rec.timing.init_s = init_s;
+    rec.timing.step_s = clock.elapsed().as_secs_f64() - init_s;
     let extras = MdExtras {
         homogeneity: hom,
         stats: d.eng.stats,

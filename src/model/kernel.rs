@@ -41,7 +41,9 @@ pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -
         let d = [a * f - n[0], b * f - n[1], (1.0 - 2.0 * s) - n[2]];
         let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         // |u - n| = 0 only when u = n, a null event; the guard keeps rounding away from 0/0.
-        if d2 > 1e-24 {
+        // A non-finite v12 gives a non-finite e at once (the caller's guard reports it) rather
+        // than a loop that never ends.
+        if d2 > 1e-24 || d2.is_nan() {
             return scale(1.0 / d2.sqrt(), d);
         }
     }

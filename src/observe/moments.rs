@@ -8,18 +8,18 @@
 
 use super::sum::Sum;
 
-/// Raw moment sums of one group of particles (one cache block: plain sums are exact enough
-/// there); groups are combined with compensated sums in [`MomentSums::combine`].
+/// Moment sums of one group of particles (one cache block), compensated (Neumaier) so that
+/// even 1e7 particles sum to full precision; groups are combined in [`MomentSums::combine`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct BlockMoments {
     pub n: f64,
-    pub v: [f64; 3],
-    pub v2: f64,
-    pub v4: f64,
-    pub s2: f64,
-    pub s4: f64,
-    pub v2s2: f64,
-    pub vs2: f64,
+    pub v: [Sum; 3],
+    pub v2: Sum,
+    pub v4: Sum,
+    pub s2: Sum,
+    pub s4: Sum,
+    pub v2s2: Sum,
+    pub vs2: Sum,
 }
 
 impl BlockMoments {
@@ -29,10 +29,10 @@ impl BlockMoments {
         let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         self.n += 1.0;
         for k in 0..3 {
-            self.v[k] += v[k];
+            self.v[k].add(v[k]);
         }
-        self.v2 += v2;
-        self.v4 += v2 * v2;
+        self.v2.add(v2);
+        self.v4.add(v2 * v2);
     }
     #[inline]
     pub fn add_vs(&mut self, v: [f64; 3], s: [f64; 3]) {
@@ -40,10 +40,10 @@ impl BlockMoments {
         let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         let s2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
         let vs = v[0] * s[0] + v[1] * s[1] + v[2] * s[2];
-        self.s2 += s2;
-        self.s4 += s2 * s2;
-        self.v2s2 += v2 * s2;
-        self.vs2 += vs * vs;
+        self.s2.add(s2);
+        self.s4.add(s2 * s2);
+        self.v2s2.add(v2 * s2);
+        self.vs2.add(vs * vs);
     }
     /// Moments of whole arrays (spins may be empty).
     pub fn of_arrays(v: [&[f64]; 3], s: [&[f64]; 3]) -> Self {
@@ -78,9 +78,9 @@ impl MomentSums {
     pub fn combine<'a>(blocks: impl IntoIterator<Item = &'a BlockMoments>) -> Self {
         let mut acc = [Sum::default(); 10];
         for b in blocks {
-            let xs = [b.n, b.v[0], b.v[1], b.v[2], b.v2, b.v4, b.s2, b.s4, b.v2s2, b.vs2];
+            let xs = [Sum::exact(b.n), b.v[0], b.v[1], b.v[2], b.v2, b.v4, b.s2, b.s4, b.v2s2, b.vs2];
             for (a, x) in acc.iter_mut().zip(xs) {
-                a.add(x);
+                a.merge(x);
             }
         }
         let x: Vec<f64> = acc.iter().map(Sum::value).collect();

@@ -17,6 +17,16 @@ impl Sum {
         }
         self.hi = t;
     }
+    /// Adds another compensated sum, keeping both parts.
+    #[inline]
+    pub fn merge(&mut self, other: Sum) {
+        self.add(other.hi);
+        self.lo += other.lo;
+    }
+    /// A sum holding exactly `x`.
+    pub fn exact(x: f64) -> Sum {
+        Sum { hi: x, lo: 0.0 }
+    }
     pub fn value(&self) -> f64 {
         self.hi + self.lo
     }

@@ -1,0 +1,42 @@
+//! One regression test per fixed bug.
+
+use dsmc::dsmc::{collide_block, BlockView, CollisionStats};
+use dsmc::model::{sample_contact_direction, Material};
+use rand::SeedableRng;
+
+fn block_step_on(v: [Vec<f64>; 3], dt: f64) -> CollisionStats {
+    let [mut a, mut b, mut c] = v;
+    let (mut e0, mut e1, mut e2, mut e3, mut e4, mut e5, mut e6, mut e7, mut e8, mut e9) =
+        (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let mut view = BlockView {
+        v: [&mut a, &mut b, &mut c],
+        s: [&mut e0, &mut e1, &mut e2],
+        x: [&mut e3, &mut e4, &mut e5],
+        p: [&mut e6, &mut e7, &mut e8],
+        t: &mut e9,
+    };
+    let s2 = view.v.iter().map(|x| x.iter().map(|y| y * y).sum::<f64>()).sum();
+    let vmax2 = (0..view.len()).map(|i| (0..3).map(|k| view.v[k][i].powi(2)).sum::<f64>()).fold(0.0, f64::max);
+    let mut rng = dsmc::rng::Rng::seed_from_u64(1);
+    let mat = Material::new(0.9, -1.0, 0.4).unwrap();
+    collide_block::<false, false>(&mat, &mut view, dsmc::dsmc::BlockStart { s2, vmax2 }, dt, 8, &mut rng)
+}
+
+#[test]
+fn a_block_whose_particles_all_move_alike_still_ends_its_step() {
+    // Bug: the clock advanced only at accepted candidates, so a block with every relative
+    // velocity exactly 0 (the cold part of a one-hot start) never reached the end of its step.
+    let n = 1000;
+    let st = block_step_on([vec![0.3; n], vec![-0.1; n], vec![0.0; n]], 1.0);
+    assert_eq!(st.collisions, 0);
+    assert!(st.candidates > 0);
+}
+
+#[test]
+fn a_nan_relative_velocity_gives_a_nan_contact_direction_instead_of_a_hang() {
+    // Bug: the rejection loop of the contact-direction sampler never exited on NaN input, so
+    // the non-finite guard at the end of the step was never reached.
+    let mut rng = dsmc::rng::Rng::seed_from_u64(2);
+    let e = sample_contact_direction(&mut rng, [f64::NAN, 0.0, 1.0], f64::NAN);
+    assert!(e.iter().any(|x| x.is_nan()));
+}
