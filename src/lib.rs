@@ -4,6 +4,7 @@
 //! observers -> [`report`]. The stepping code knows nothing about files.
 
 pub mod cli;
+pub mod compare;
 pub mod dsmc;
 pub mod gas;
 pub mod md;

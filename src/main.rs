@@ -27,6 +27,8 @@ enum Cmd {
     Sweep(dsmc::sweep::SweepArgs),
     /// Join the summaries of sweep shards into one.
     Merge(dsmc::sweep::MergeArgs),
+    /// Run a scene by DSMC and by event-driven MD and print them side by side.
+    Compare(dsmc::compare::CompareArgs),
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
@@ -142,6 +144,7 @@ fn main() -> ExitCode {
         Some(Cmd::Theory(t)) => theory(&t),
         Some(Cmd::Sweep(a)) => dsmc::sweep::sweep_command(&a),
         Some(Cmd::Merge(a)) => dsmc::sweep::merge_command(&a),
+        Some(Cmd::Compare(a)) => dsmc::compare::compare_command(&a),
         None => run_main(&cli.run, &argv),
     };
     ExitCode::from(code)

@@ -164,6 +164,39 @@ pub fn theory_block(scene: &Scene, coefficients: Option<&Coefficients>) -> Value
     theory::block(mode, scene.eps, scene.beta, scene.q, coefficients)
 }
 
+/// MD runs: packing fraction, `g2`, TC-model use and whether the gas stayed homogeneous.
+fn md_block(out: &Outcome, warnings: &mut Vec<String>) -> Option<Value> {
+    let first = out.md.first()?;
+    let runs: Vec<Value> = out
+        .md
+        .iter()
+        .map(|x| {
+            json!({
+                "homogeneity": x.homogeneity,
+                "collisions": x.stats.collisions,
+                "tc_collisions": x.stats.tc_collisions,
+                "cell_crossings": x.stats.crossings,
+            })
+        })
+        .collect();
+    let inhomogeneous = out.md.iter().filter(|x| !x.homogeneity.homogeneous).count();
+    if inhomogeneous > 0 {
+        warnings.push(format!(
+            "{inhomogeneous} of {} MD runs did not stay homogeneous (density modes or cell occupation above their Poisson values): clusters or shear modes; the Boltzmann-equation comparison does not hold there",
+            out.md.len()
+        ));
+    }
+    Some(json!({
+        "packing_fraction": first.packing_fraction,
+        "g2_carnahan_starling": first.g2,
+        "cells_per_side": first.cells_per_side,
+        "tc_time_mean_free_times": first.tc_time,
+        "homogeneous": inhomogeneous == 0,
+        "homogeneity_test": "window mean of |rho_k|^2/N at k = 2 pi/L below 2 and cell-occupation variance below 1.5 x its Poisson value",
+        "runs": runs,
+    }))
+}
+
 /// The whole result file of a run.
 pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     let recs = &out.records;
@@ -227,6 +260,7 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
         );
     }
     let target = out.target.as_ref().map(|t| serde_json::to_value(t).unwrap_or(Value::Null));
+    let md = md_block(out, &mut warnings);
     let per_particle_step = if steps > 0 { 2.0 * collisions as f64 / (scene.particles as f64 * steps as f64) } else { 0.0 };
     let windows: Vec<f64> = c.iter().map(|c| c.window_collisions_pp).collect();
     json!({
@@ -256,6 +290,7 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
         },
         "theory": theory,
         "target": target,
+        "md": md,
         "series": series(scene, recs),
         "performance": {
             "wall_s": out.wall_s,

@@ -71,6 +71,8 @@ pub struct Outcome {
     pub target: Option<TargetReport>,
     /// Whether a wall-time bound cut the run short (the result is then valid but shorter).
     pub wall_limited: bool,
+    /// MD only: per run, the homogeneity of the gas and the event counts.
+    pub md: Vec<md::MdExtras>,
 }
 
 /// A run that cannot start or fails.
@@ -289,10 +291,13 @@ pub fn run_with(
         }
         let cfg = md_config(scene);
         cfg.validate().map_err(|e| RunFailure::BadInput(e.to_string()))?;
-        let (r, threads) = in_pool(scene.threads, || md::run_md_runs(&cfg, scene.replicas, ctl))?;
-        let (records, failure) = match r {
-            Ok(r) => (r, None),
-            Err(e) => (Vec::new(), Some(e.to_string())),
+        let (r, threads) = in_pool(scene.threads, || md::run_md_runs_with_extras(&cfg, scene.replicas, ctl))?;
+        let (records, extras, failure) = match r {
+            Ok(r) => {
+                let (recs, ex) = r.into_iter().unzip();
+                (recs, ex, None)
+            }
+            Err(e) => (Vec::new(), Vec::new(), Some(e.to_string())),
         };
         return Ok(Outcome {
             records,
@@ -304,6 +309,7 @@ pub fn run_with(
             failure,
             target: None,
             wall_limited: false,
+            md: extras,
         });
     }
     let mut cfg = dsmc_config(scene, noise.as_ref());
@@ -349,6 +355,7 @@ pub fn run_with(
         failure,
         target,
         wall_limited,
+        md: Vec::new(),
     })
 }
 

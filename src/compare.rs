@@ -1,0 +1,171 @@
+//! `dsmc compare`: the same scene by DSMC and by event-driven MD, side by side, so that a user
+//! can separate what molecular chaos (the Boltzmann equation) gets right from what the theory's
+//! approximations get right.
+
+use crate::dsmc::Control;
+use crate::report;
+use crate::run;
+use crate::scene::{MdSpec, Method, Scene, SceneFile, DEFAULT_SCENE};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    /// Scene file (its `method` is ignored; an `md.box_len` sets the MD box, else the box
+    /// follows from `particles` and `density`). Default: the embedded default scene with the
+    /// paper's MD box (8000 spheres, box 132).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Markdown table (a JSON file with both results is written beside it, `.json`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Collisions per particle of the MD window (MD is slower; the DSMC keeps the scene's).
+    #[arg(long)]
+    pub md_collisions_per_particle: Option<f64>,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+const QUANTITIES: [&str; 7] = ["r", "a20", "a02", "a11", "bbar", "zeta_star", "D_over_DE"];
+
+fn scenes(a: &CompareArgs) -> Result<(SceneFile, SceneFile), String> {
+    let text = match &a.config {
+        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("cannot read scene file {} (flag --config): {e}", p.display()))?,
+        None => DEFAULT_SCENE.to_string(),
+    };
+    let base = SceneFile::parse(&text).map_err(|e| e.to_string())?;
+    let mut md = base.clone();
+    md.method = Some(Method::Md);
+    if a.config.is_none() {
+        md.particles = Some(8000);
+        md.md = Some(MdSpec { box_len: 132.0 });
+    }
+    if md.md.is_none() {
+        let n = md.particles.unwrap_or(8000) as f64;
+        let density = md.density.unwrap_or(crate::scene::PAPER_DENSITY);
+        md.md = Some(MdSpec { box_len: (n / density).cbrt() });
+    }
+    md.density = None;
+    if let Some(c) = a.md_collisions_per_particle {
+        md.collisions_per_particle = Some(c);
+    }
+    let mut dsmc = base;
+    dsmc.method = Some(Method::Dsmc);
+    if let Some(m) = dsmc.md.take() {
+        // the same number density as the MD box
+        let n = dsmc.particles.unwrap_or(8000) as f64;
+        dsmc.density = Some(n / m.box_len.powi(3));
+    }
+    Ok((dsmc, md))
+}
+
+fn resolve(f: &SceneFile) -> Result<Scene, String> {
+    Scene::resolve(f, &BTreeMap::new()).map_err(|e| e.to_string())
+}
+
+fn cell(v: &Value) -> String {
+    match (v["mean"].as_f64(), v["stderr"].as_f64()) {
+        (Some(m), Some(s)) => format!("{m:.5} ± {s:.5}"),
+        _ => "—".into(),
+    }
+}
+
+/// The side-by-side table of two results.
+pub fn table(d: &Value, m: &Value) -> String {
+    let mut out = String::new();
+    out.push_str("| quantity | DSMC (Boltzmann) | MD | MD − DSMC | in combined stderr | theory (Galerkin / Sonine) |\n");
+    out.push_str("| --- | --- | --- | --- | --- | --- |\n");
+    for q in QUANTITIES {
+        let (a, b) = (&d["measured"][q], &m["measured"][q]);
+        let diff = match (a["mean"].as_f64(), b["mean"].as_f64(), a["stderr"].as_f64(), b["stderr"].as_f64()) {
+            (Some(x), Some(y), Some(sx), Some(sy)) => {
+                let se = (sx * sx + sy * sy).sqrt();
+                (format!("{:+.5}", y - x), if se > 0.0 { format!("{:.1}", (y - x) / se) } else { "—".into() })
+            }
+            _ => ("—".into(), "—".into()),
+        };
+        let th = &d["theory"];
+        let theory = match q {
+            "D_over_DE" => th["D_over_DE_galerkin"].as_f64().map(|x| format!("{x:.5} (Galerkin)")),
+            "zeta_star" => th["zeta_star_sonine"].as_f64().map(|x| format!("{x:.5} (eq:psi_tr)")),
+            "bbar" => th["sonine"]["bbar"].as_f64().map(|x| format!("{x:.5} (Sonine)")),
+            _ => th["sonine"][q].as_f64().map(|x| format!("{x:.5} (Sonine)")),
+        };
+        out.push_str(&format!(
+            "| {q} | {} | {} | {} | {} | {} |\n",
+            cell(a),
+            cell(b),
+            diff.0,
+            diff.1,
+            theory.unwrap_or_else(|| "—".into())
+        ));
+    }
+    out
+}
+
+pub fn compare_command(a: &CompareArgs) -> u8 {
+    let (fd, fm) = match scenes(a) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("dsmc compare: bad input: {e}");
+            return 2;
+        }
+    };
+    let (sd, sm) = match (resolve(&fd), resolve(&fm)) {
+        (Ok(d), Ok(m)) => (d, m),
+        (Err(e), _) | (_, Err(e)) => {
+            eprintln!("dsmc compare: bad input: {e}");
+            return 2;
+        }
+    };
+    let mut results = Vec::new();
+    for s in [&sd, &sm] {
+        if !a.quiet {
+            eprintln!("dsmc compare: running {} ({} particles, {} collisions per particle)", if s.method == Method::Md { "MD" } else { "DSMC" }, s.particles, s.collisions_per_particle);
+        }
+        match run::run(s, &Control::default()) {
+            Ok(o) => results.push(report::result(s, &o, &[])),
+            Err(run::RunFailure::BadInput(e)) => {
+                eprintln!("dsmc compare: bad input: {e}");
+                return 2;
+            }
+            Err(e) => {
+                eprintln!("dsmc compare: failed: {e}");
+                return 1;
+            }
+        }
+    }
+    let (d, m) = (&results[0], &results[1]);
+    let mut md_text = format!(
+        "# DSMC against MD: eps = {}, beta = {}, q = {}, HCS\n\nMD: {} spheres, sigma = {}, box {:.1} (packing fraction {:.4}, g2 = {:.4}), {} runs x {} collisions per particle; homogeneous: {}.\nDSMC: {} particles, {} replicas x {} collisions per particle.\nErrors are one standard error (batch means). Produced by `dsmc compare`.\n\n",
+        sd.eps,
+        sd.beta,
+        sd.q,
+        sm.particles,
+        sm.sigma,
+        sm.md.as_ref().map_or(0.0, |x| x.box_len),
+        m["md"]["packing_fraction"].as_f64().unwrap_or(f64::NAN),
+        m["md"]["g2_carnahan_starling"].as_f64().unwrap_or(f64::NAN),
+        sm.replicas,
+        sm.collisions_per_particle,
+        m["md"]["homogeneous"],
+        sd.particles,
+        sd.replicas,
+        sd.collisions_per_particle,
+    );
+    md_text.push_str(&table(d, m));
+    let both = json!({ "dsmc": d, "md": m });
+    match &a.out {
+        None => println!("{md_text}"),
+        Some(p) => {
+            let json_path = p.with_extension("json");
+            let ok = std::fs::write(p, &md_text).and_then(|_| std::fs::write(&json_path, serde_json::to_string_pretty(&both).unwrap_or_default()));
+            if let Err(e) = ok {
+                eprintln!("dsmc compare: cannot write {}: {e}", p.display());
+                return 1;
+            }
+        }
+    }
+    0
+}
