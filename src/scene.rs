@@ -324,12 +324,19 @@ impl Scene {
             return Err(bad(&o("block_size"), block_size, "allowed range [2, 2^30]"));
         }
         let batch = f.batch.unwrap_or(10.0);
-        check_range("batch", flags, batch, batch >= dtau && batch <= 1e6, "allowed range [dtau, 1e6] collisions per particle")?;
+        check_range("batch", flags, batch, batch <= 1e6, "allowed range [dtau, 1e6] collisions per particle")?;
+        if batch < dtau {
+            return Err(bad(
+                &format!("{} and {}", o("batch"), o("dtau")),
+                format!("{batch} and {dtau}"),
+                "a batch holds at least one step: batch >= dtau",
+            ));
+        }
         if batch > collisions_per_particle {
             return Err(bad(
-                &o("batch"),
-                batch,
-                &format!("at most collisions_per_particle = {collisions_per_particle} (the window needs at least one batch)"),
+                &format!("{} and {}", o("batch"), o("collisions_per_particle")),
+                format!("{batch} and {collisions_per_particle}"),
+                "the window needs at least one batch: batch <= collisions_per_particle",
             ));
         }
         let r0 = f.r0.unwrap_or(1.0);
@@ -363,7 +370,11 @@ impl Scene {
         check_range("density", flags, density, density > 0.0 && density < 1e300, "allowed range (0, 1e300)")?;
         let phi = density * std::f64::consts::PI * sigma.powi(3) / 6.0;
         if phi >= 0.5 {
-            return Err(bad(&o("density"), density, &format!("packing fraction {phi:.3} must stay below 0.5")));
+            return Err(bad(
+                &format!("{} and {}", o("density"), o("sigma")),
+                format!("{density} and {sigma}"),
+                &format!("the packing fraction n pi sigma^3 / 6 = {phi:.3e} must stay below 0.5"),
+            ));
         }
         let g2 = (1.0 - phi / 2.0) / (1.0 - phi).powi(3);
         let thermostat = match (mode, &f.thermostat) {

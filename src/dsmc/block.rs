@@ -59,34 +59,81 @@ fn uniform(rng: &mut Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
-/// Uniform on (0, 1] (never 0, so that its logarithm is finite).
+/// Exactly uniform index below `n` from an `L`-bit field `bits` (Lemire 2019, for any field
+/// width with `1 <= n <= 2^L`): `bits * n` splits into the index (high part) and a remainder;
+/// remainders below `2^L mod n` are rejected and replaced by fresh bits, which leaves every index
+/// with exactly `floor(2^L / n)` accepted fields. `L + 32 <= 64`, so the product fits in 64 bits.
 #[inline(always)]
-fn open_uniform(rng: &mut Rng) -> f64 {
-    ((rng.next_u64() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
-}
-
-/// Exactly uniform index below `n < 2^32` from 32 random bits (Lemire 2019).
-#[inline(always)]
-fn below32(bits: u32, n: u32, rng: &mut Rng) -> usize {
-    let mut m = bits as u64 * n as u64;
-    if (m as u32) < n {
-        let threshold = n.wrapping_neg() % n;
-        while (m as u32) < threshold {
-            m = (rng.next_u64() >> 32) * n as u64;
+fn below<const L: u32>(bits: u64, n: u64, rng: &mut Rng) -> usize {
+    let mask = (1u64 << L) - 1;
+    let mut m = bits * n;
+    if (m & mask) < n {
+        let threshold = ((1u64 << L) - n) % n;
+        while (m & mask) < threshold {
+            m = (rng.next_u64() >> (64 - L)) * n;
         }
     }
-    (m >> 32) as usize
+    (m >> L) as usize
 }
 
-/// A uniform unordered pair of distinct indices below `g`, from one 64-bit draw.
+/// Width of the acceptance field of a candidate; the rest of the test is drawn only in the
+/// rare case (probability `2^-ACC_BITS`) that these bits alone cannot decide it.
+const ACC_BITS: u32 = 22;
+
+/// Blocks up to this size draw a whole candidate (pair and acceptance field) from one 64-bit
+/// word: 21 + 21 + 22 bits. Larger blocks (a whole small gas) use a second word.
+const PACKED_MAX: usize = 1 << 16;
+
+/// A uniform unordered pair of distinct indices below `g` and `ACC_BITS` uniform bits, all
+/// independent (disjoint bit fields of uniform words).
 #[inline(always)]
-fn pair(rng: &mut Rng, g: usize) -> (usize, usize) {
+fn candidate(rng: &mut Rng, g: usize) -> (usize, usize, u64) {
     let r = rng.next_u64();
-    let i = below32((r >> 32) as u32, g as u32, rng);
-    let mut j = below32(r as u32, g as u32 - 1, rng);
+    let (i, mut j, acc);
+    if g <= PACKED_MAX {
+        const F: u64 = (1 << 21) - 1;
+        i = below::<21>(r >> 43, g as u64, rng);
+        j = below::<21>((r >> ACC_BITS) & F, g as u64 - 1, rng);
+        acc = r & ((1 << ACC_BITS) - 1);
+    } else {
+        i = below::<32>(r >> 32, g as u64, rng);
+        j = below::<32>(r & 0xFFFF_FFFF, g as u64 - 1, rng);
+        acc = rng.next_u64() >> (64 - ACC_BITS);
+    }
     j += (j >= i) as usize;
-    (i, j)
+    (i, j, acc)
 }
+
+/// `Gamma(k, 1)` for an integer `k >= 1`: the sum of `k` standard exponentials, by the exact
+/// rejection method of Marsaglia & Tsang (2000) — about one normal and one uniform whatever `k`.
+#[inline]
+fn gamma_int(k: u32, rng: &mut Rng) -> f64 {
+    let d = k as f64 - 1.0 / 3.0;
+    let c = 1.0 / (9.0 * d).sqrt();
+    loop {
+        let x: f64 = rng.sample(StandardNormal);
+        let v = 1.0 + c * x;
+        if v <= 0.0 {
+            continue;
+        }
+        let v = v * v * v;
+        let u = uniform(rng);
+        let x2 = x * x;
+        // the squeeze accepts almost always; the logarithmic test is the exact one
+        if u < 1.0 - 0.0331 * x2 * x2 || u.ln() < 0.5 * x2 + d * (1.0 - v + v.ln()) {
+            return d * v;
+        }
+    }
+}
+
+/// Binomial(`k`, `p`) for small `k`, by counting uniforms.
+fn binomial_small(k: u32, p: f64, rng: &mut Rng) -> u64 {
+    (0..k).map(|_| (uniform(rng) < p) as u64).sum()
+}
+
+/// Rejected candidates after which the clock is advanced even without a collision, so that a
+/// block whose pairs are never accepted (all at rest relative to each other) still ends its step.
+const CLOCK_CHUNK: u32 = 64;
 
 /// Runs the collisions of one block over internal time `dt`. `checkpoints + 1` values of the
 /// block's `sum v^2` are recorded at equally spaced times (for the rescaled-time clock).
@@ -100,8 +147,8 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
 ) -> CollisionStats {
     let g = b.len();
     assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
-    let [vx, vy, vz] = &mut b.v;
-    let (vx, vy, vz) = (&mut **vx, &mut **vy, &mut **vz);
+    assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
+    assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g) && b.t.len() == g));
     let mut st = CollisionStats { s2_at: Vec::with_capacity(checkpoints + 1), ..Default::default() };
     let mut s2 = start.s2;
     if g < 2 {
@@ -113,47 +160,67 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     let mut vmax2 = start.vmax2;
     let mut gmax = 2.0 * vmax2.sqrt() + 1e-300;
     let mut rate = 0.5 * g as f64 * gmax;
+    // the acceptance field `acc` stands for U = (acc + V) / 2^ACC_BITS, V uniform in [0, 1)
+    let mut unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
     let h = dt / checkpoints as f64;
     let mut next_ck = 0usize;
     let mut t = 0.0;
-    // Candidates form a Poisson process of rate `rate`; the state, and so the rate, only
-    // changes at accepted ones. After K candidates the time elapsed is a sum of K exponentials,
-    // -ln(U_1 ... U_K) / rate: one logarithm per collision. The step ends when that sum passes
-    // the time left, i.e. when the running product falls below `thr = exp(logs - budget)` —
-    // tested on every candidate, so a block whose pairs are never accepted (all at rest
-    // relative to each other) still reaches the end of its step.
-    let mut prod = 1.0f64;
-    let mut logs = 0.0f64;
-    let mut budget = dt * rate;
-    let mut thr = (-budget).exp();
+    // Candidates form a Poisson process of rate `rate`, and the state, so the rate, changes only
+    // at accepted ones. Candidate times are independent of their pairs and acceptance draws, so
+    // the clock need not be drawn per candidate: the time from one event to the next accepted
+    // candidate, `k` candidates later, is a sum of `k` exponentials, Gamma(k) / rate, drawn at
+    // acceptance. If it lands beyond `dt`, the step ended before that candidate, after only
+    // rejected ones (no state change): the candidate is dropped and the step is over. Long runs
+    // of rejections advance the clock every CLOCK_CHUNK candidates (Gamma sums add up).
+    let mut k = 0u32;
     loop {
-        prod *= open_uniform(rng);
-        if prod <= thr {
-            break;
-        }
-        st.candidates += 1;
-        let (i, j) = pair(rng, g);
-        // SAFETY: `pair` returns indices below `g`, the common length of every array here.
+        let (i, j, acc) = candidate(rng, g);
+        k += 1;
+        // SAFETY: `candidate` returns indices below `g`, the common length of every array here.
         let (v1, v2) = unsafe {
             (
-                [*vx.get_unchecked(i), *vy.get_unchecked(i), *vz.get_unchecked(i)],
-                [*vx.get_unchecked(j), *vy.get_unchecked(j), *vz.get_unchecked(j)],
+                [*b.v[0].get_unchecked(i), *b.v[1].get_unchecked(i), *b.v[2].get_unchecked(i)],
+                [*b.v[0].get_unchecked(j), *b.v[1].get_unchecked(j), *b.v[2].get_unchecked(j)],
             )
         };
         let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
         let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
-        let u = uniform(rng) * gmax;
-        if u * u >= gg {
-            if prod < 1e-250 {
-                logs -= prod.ln();
-                prod = 1.0;
-                thr = (logs - budget).exp();
+        // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper end an
+        // acceptance; in between (rarely) the remaining bits V are drawn: the test stays exact.
+        let lo = acc as f64 * unit;
+        let accepted = if lo * lo >= gg {
+            false
+        } else {
+            let hi = lo + unit;
+            hi * hi <= gg || {
+                let u = lo + uniform(rng) * unit;
+                u * u < gg
+            }
+        };
+        if !accepted {
+            if k == CLOCK_CHUNK {
+                let tn = t + gamma_int(k, rng) / rate;
+                if tn >= dt {
+                    st.candidates += k as u64 - 1 + binomial_small(k - 1, (dt - t) / (tn - t), rng);
+                    break;
+                }
+                t = tn;
+                st.candidates += k as u64;
+                k = 0;
             }
             continue;
         }
-        t += (logs - prod.ln()) / rate;
-        prod = 1.0;
-        logs = 0.0;
+        let tn = t + gamma_int(k, rng) / rate;
+        if tn >= dt {
+            // the k - 1 earlier candidates are uniform on (t, tn): count those before dt
+            st.candidates += binomial_small(k - 1, (dt - t) / (tn - t), rng);
+            break;
+        }
+        t = tn;
+        st.candidates += k as u64;
+        k = 0;
+        // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
+        st.violations += (gg > gmax * gmax) as u64;
         while next_ck <= checkpoints && (next_ck as f64) * h <= t {
             st.s2_at.push(s2);
             next_ck += 1;
@@ -162,55 +229,61 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
         let gabs = gg.sqrt();
         let e = sample_contact_direction(rng, v12, gabs);
         let (mut a, mut c) = (v1, v2);
+        // SAFETY (all unchecked accesses below): `i, j < g`, and with SPIN (TRACK) every spin
+        // (tracking) array has length `g`, asserted at the top.
         if SPIN {
             let [sx, sy, sz] = &mut b.s;
-            let mut s1 = [sx[i], sy[i], sz[i]];
-            let mut s2v = [sx[j], sy[j], sz[j]];
-            collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
-            // swap slots: particle i moves to slot j and vice versa
-            sx[j] = s1[0];
-            sy[j] = s1[1];
-            sz[j] = s1[2];
-            sx[i] = s2v[0];
-            sy[i] = s2v[1];
-            sz[i] = s2v[2];
+            let (sx, sy, sz) = (&mut **sx, &mut **sy, &mut **sz);
+            unsafe {
+                let mut s1 = [*sx.get_unchecked(i), *sy.get_unchecked(i), *sz.get_unchecked(i)];
+                let mut s2v = [*sx.get_unchecked(j), *sy.get_unchecked(j), *sz.get_unchecked(j)];
+                collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
+                // swap slots: particle i moves to slot j and vice versa
+                *sx.get_unchecked_mut(j) = s1[0];
+                *sy.get_unchecked_mut(j) = s1[1];
+                *sz.get_unchecked_mut(j) = s1[2];
+                *sx.get_unchecked_mut(i) = s2v[0];
+                *sy.get_unchecked_mut(i) = s2v[1];
+                *sz.get_unchecked_mut(i) = s2v[2];
+            }
         } else {
             collide_smooth(mat, e, &mut a, &mut c);
         }
         if TRACK {
-            let [xx, xy, xz] = &mut b.x;
-            let ti = t - b.t[i];
-            let tj = t - b.t[j];
-            let xi = [xx[i] + v1[0] * ti, xy[i] + v1[1] * ti, xz[i] + v1[2] * ti];
-            let xj = [xx[j] + v2[0] * tj, xy[j] + v2[1] * tj, xz[j] + v2[2] * tj];
-            xx[j] = xi[0];
-            xy[j] = xi[1];
-            xz[j] = xi[2];
-            xx[i] = xj[0];
-            xy[i] = xj[1];
-            xz[i] = xj[2];
-            b.t[i] = t;
-            b.t[j] = t;
-            let [px, py, pz] = &mut b.p;
-            px.swap(i, j);
-            py.swap(i, j);
-            pz.swap(i, j);
+            let bt = &mut *b.t;
+            for (xk, pk, (&w1, &w2)) in b.x.iter_mut().zip(b.p.iter_mut()).zip(v1.iter().zip(&v2)).map(|((x, p), w)| (x, p, w)) {
+                unsafe {
+                    let xi = *xk.get_unchecked(i) + w1 * (t - *bt.get_unchecked(i));
+                    let xj = *xk.get_unchecked(j) + w2 * (t - *bt.get_unchecked(j));
+                    *xk.get_unchecked_mut(j) = xi;
+                    *xk.get_unchecked_mut(i) = xj;
+                    let (pi, pj) = (*pk.get_unchecked(i), *pk.get_unchecked(j));
+                    *pk.get_unchecked_mut(i) = pj;
+                    *pk.get_unchecked_mut(j) = pi;
+                }
+            }
+            unsafe {
+                *bt.get_unchecked_mut(i) = t;
+                *bt.get_unchecked_mut(j) = t;
+            }
         }
-        vx[j] = a[0];
-        vy[j] = a[1];
-        vz[j] = a[2];
-        vx[i] = c[0];
-        vy[i] = c[1];
-        vz[i] = c[2];
-        s2 += (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) + (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]) - gg_sum(v1, v2);
-        let m2 = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).max(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        unsafe {
+            *b.v[0].get_unchecked_mut(j) = a[0];
+            *b.v[1].get_unchecked_mut(j) = a[1];
+            *b.v[2].get_unchecked_mut(j) = a[2];
+            *b.v[0].get_unchecked_mut(i) = c[0];
+            *b.v[1].get_unchecked_mut(i) = c[1];
+            *b.v[2].get_unchecked_mut(i) = c[2];
+        }
+        let (a2, c2) = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2], c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        s2 += (a2 + c2) - gg_sum(v1, v2);
+        let m2 = a2.max(c2);
         if m2 > vmax2 {
             vmax2 = m2;
             gmax = 2.0 * vmax2.sqrt();
             rate = 0.5 * g as f64 * gmax;
+            unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
         }
-        budget = (dt - t) * rate;
-        thr = (-budget).exp();
     }
     st.s2_at.resize(checkpoints + 1, s2);
     st
