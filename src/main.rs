@@ -38,6 +38,12 @@ enum ModeArg {
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
+enum TracersArg {
+    Gas,
+    None,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
 enum MethodArg {
     Dsmc,
     Md,
@@ -105,6 +111,9 @@ struct RunArgs {
     /// Particles per cache block of the DSMC.
     #[arg(long, allow_negative_numbers = true)]
     block_size: Option<i64>,
+    /// Tagged particles: gas (identical to the gas; measures D/D_E) or none (no tracking).
+    #[arg(long, value_enum)]
+    tracers: Option<TracersArg>,
     /// Thermostat noise strength chi (scene units).
     #[arg(long, allow_negative_numbers = true)]
     chi: Option<f64>,
@@ -249,6 +258,13 @@ fn merge(a: &RunArgs, f: &mut SceneFile) -> Result<BTreeMap<String, String>, Sce
     set!(dtau, "--dtau");
     set!(batch, "--batch");
     set_count!(block_size, "--block-size");
+    if let Some(t) = a.tracers {
+        f.tracers = Some(match t {
+            TracersArg::Gas => dsmc::scene::Tracers::Gas,
+            TracersArg::None => dsmc::scene::Tracers::None,
+        });
+        note("tracers", "--tracers");
+    }
     if a.chi.is_some() || a.temperature.is_some() {
         // a flag replaces the scene's choice of chi or temperature
         let t = ThermostatSpec { chi: a.chi, temperature: a.temperature };
@@ -285,6 +301,7 @@ fn scene_flags(a: &RunArgs) -> Vec<&'static str> {
     f(a.dtau.is_some(), "--dtau");
     f(a.batch.is_some(), "--batch");
     f(a.block_size.is_some(), "--block-size");
+    f(a.tracers.is_some(), "--tracers");
     f(a.chi.is_some(), "--chi");
     f(a.temperature.is_some(), "--temperature");
     v

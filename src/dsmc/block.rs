@@ -201,7 +201,8 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             if k == CLOCK_CHUNK {
                 let tn = t + gamma_int(k, rng) / rate;
                 if tn >= dt {
-                    st.candidates += k as u64 - 1 + binomial_small(k - 1, (dt - t) / (tn - t), rng);
+                    // the last of the run lies beyond dt; the k - 1 before it are uniform on (t, tn)
+                    st.candidates += binomial_small(k - 1, (dt - t) / (tn - t), rng);
                     break;
                 }
                 t = tn;
