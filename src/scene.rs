@@ -370,8 +370,13 @@ impl Scene {
         check_range("density", flags, density, density > 0.0 && density < 1e300, "allowed range (0, 1e300)")?;
         let phi = density * std::f64::consts::PI * sigma.powi(3) / 6.0;
         if phi >= 0.5 {
+            let fields = if md.is_some() {
+                format!("{}, scene field `md.box_len` and {}", o("particles"), o("sigma"))
+            } else {
+                format!("{} and {}", o("density"), o("sigma"))
+            };
             return Err(bad(
-                &format!("{} and {}", o("density"), o("sigma")),
+                &fields,
                 format!("{density} and {sigma}"),
                 &format!("the packing fraction n pi sigma^3 / 6 = {phi:.3e} must stay below 0.5"),
             ));

@@ -61,6 +61,10 @@ fn bad_scenes_exit_2_naming_the_field() {
         ("spin-of-smooth.json", &["observables", "spin", "rough"]),
         ("one-particle.json", &["particles", "1", "[2, 2e9]"]),
         ("tracers-none-with-diffusion.json", &["tracers", "none", "diffusion"]),
+        ("md-box-too-small.json", &["md.box_len", "3", "two diameters"]),
+        ("md-too-dense.json", &["packing", "0.3"]),
+        ("md-packing-above-one-half.json", &["particles", "md.box_len", "sigma", "below 0.5"]),
+        ("md-with-density.json", &["density", "box_len"]),
     ];
     for (file, needles) in cases {
         assert_bad(&["--config", bad.join(file).to_str().unwrap()], needles);

@@ -21,7 +21,7 @@
 //! advanced lazily from each particle's last collision, so they are exact too.
 
 use crate::model::{collide_rough, collide_smooth, sample_contact_direction, Material};
-use crate::observe::BlockMoments;
+use crate::observe::{BlockMoments, Sum};
 use crate::rng::Rng;
 use rand::{Rng as _, RngExt};
 use rand_distr::StandardNormal;
@@ -311,6 +311,100 @@ pub struct Prepared {
     pub start: BlockStart,
 }
 
+/// Compensated sums by Knuth's branch-free TwoSum, in `L` independent lanes: every addition's
+/// rounding error is recovered exactly and accumulated in `lo`, the same error-free scheme (and
+/// accuracy) as the Neumaier sum of `observe::Sum`, but without its data-dependent branch and
+/// with lanes the compiler can put side by side in SIMD registers (two particles at a time).
+#[derive(Clone, Copy)]
+struct TwoSum<const L: usize> {
+    hi: [f64; L],
+    lo: [f64; L],
+}
+
+impl<const L: usize> Default for TwoSum<L> {
+    fn default() -> Self {
+        TwoSum { hi: [0.0; L], lo: [0.0; L] }
+    }
+}
+
+impl<const L: usize> TwoSum<L> {
+    #[inline(always)]
+    fn add(&mut self, x: [f64; L]) {
+        for l in 0..L {
+            let s = self.hi[l] + x[l];
+            let xv = s - self.hi[l];
+            let err = (self.hi[l] - (s - xv)) + (x[l] - xv);
+            self.hi[l] = s;
+            self.lo[l] += err;
+        }
+    }
+    /// The lanes merged into one `Sum` (which keeps the compensation).
+    fn sum(self) -> Sum {
+        let mut s = Sum::exact(self.hi[0]);
+        for l in 1..L {
+            s.add(self.hi[l]);
+        }
+        for l in 0..L {
+            s.add(self.lo[l]);
+        }
+        s
+    }
+}
+
+/// Lanes of the opening pass: particles `i` and `i + 1` side by side.
+const LANES: usize = 2;
+type Lanes = [f64; LANES];
+
+#[inline(always)]
+fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
+    std::array::from_fn(f)
+}
+
+/// The moment sums of [`BlockMoments`], accumulated with [`TwoSum`].
+#[derive(Clone, Copy, Default)]
+struct MomentAcc {
+    v: [TwoSum<LANES>; 3],
+    v2: TwoSum<LANES>,
+    v4: TwoSum<LANES>,
+    s2: TwoSum<LANES>,
+    s4: TwoSum<LANES>,
+    v2s2: TwoSum<LANES>,
+    vs2: TwoSum<LANES>,
+}
+
+impl MomentAcc {
+    /// Translational moments; `v2 = |v|^2`.
+    #[inline(always)]
+    fn add_v(&mut self, v: [Lanes; 3], v2: Lanes) {
+        for k in 0..3 {
+            self.v[k].add(v[k]);
+        }
+        self.v2.add(v2);
+        self.v4.add(lanes(|l| v2[l] * v2[l]));
+    }
+    #[inline(always)]
+    fn add_s(&mut self, v: [Lanes; 3], v2: Lanes, s: [Lanes; 3]) {
+        let s2 = lanes(|l| s[0][l] * s[0][l] + s[1][l] * s[1][l] + s[2][l] * s[2][l]);
+        let vs = lanes(|l| v[0][l] * s[0][l] + v[1][l] * s[1][l] + v[2][l] * s[2][l]);
+        self.s2.add(s2);
+        self.s4.add(lanes(|l| s2[l] * s2[l]));
+        self.v2s2.add(lanes(|l| v2[l] * s2[l]));
+        self.vs2.add(lanes(|l| vs[l] * vs[l]));
+    }
+    fn moments(&self, n: usize) -> BlockMoments {
+        BlockMoments {
+            n: n as f64,
+            v: self.v.map(TwoSum::sum),
+            v2: self.v2.sum(),
+            v4: self.v4.sum(),
+            s2: self.s2.sum(),
+            s4: self.s4.sum(),
+            v2s2: self.v2s2.sum(),
+            vs2: self.vs2.sum(),
+        }
+    }
+}
+
 /// The opening pass of a step, fused into one sweep of the block: the transform
 /// `v <- lambda (v - shift)`, `s <- lambda s`; the moments; the (half-)kick of standard deviation
 /// `kick.0` per component; and the majorant data for the collisions.
@@ -321,37 +415,57 @@ pub fn prepare_block<const SPIN: bool>(
     kick: Option<(f64, &mut Rng)>,
 ) -> Prepared {
     let mut p = Prepared::default();
+    let mut acc = MomentAcc::default();
     let mut kick = kick;
-    for i in 0..b.len() {
-        let mut v = [0.0; 3];
-        for k in 0..3 {
-            v[k] = lambda * (b.v[k][i] - shift[k]);
-        }
-        if SPIN {
-            let mut s = [0.0; 3];
-            for k in 0..3 {
-                s[k] = lambda * b.s[k][i];
-                b.s[k][i] = s[k];
+    let n = b.len();
+    let [vx, vy, vz] = &mut b.v;
+    let mut vv = [&mut vx[..n], &mut vy[..n], &mut vz[..n]];
+    let mut ss = if SPIN {
+        let [sx, sy, sz] = &mut b.s;
+        [&mut sx[..n], &mut sy[..n], &mut sz[..n]]
+    } else {
+        [&mut [][..], &mut [][..], &mut [][..]]
+    };
+    // LANES particles at a time; a short last group is padded with particles at rest, whose
+    // terms are exact zeros (and which are neither stored nor kicked).
+    for i0 in (0..n).step_by(LANES) {
+        let m = (n - i0).min(LANES);
+        let get = |a: &[f64], k: usize, l: usize| if l < m { a[i0 + l] } else { 0.0 };
+        let mut v: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * (get(vv[k], k, l) - shift[k])));
+        if m < LANES {
+            for vk in v.iter_mut() {
+                vk[m..].fill(0.0);
             }
-            p.moments.add_vs(v, s);
-        } else {
-            p.moments.add_v(v);
+        }
+        let mut v2 = lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l]);
+        acc.add_v(v, v2);
+        if SPIN {
+            let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * get(ss[k], k, l)));
+            for (k, sk) in ss.iter_mut().enumerate() {
+                sk[i0..i0 + m].copy_from_slice(&s[k][..m]);
+            }
+            acc.add_s(v, v2, s);
         }
         if let Some((sd, rng)) = kick.as_mut() {
-            for k in 0..3 {
-                let z: f64 = rng.sample(StandardNormal);
-                let dv = *sd * z;
-                v[k] += dv;
-                p.kick[k] += dv;
+            for l in 0..m {
+                for k in 0..3 {
+                    let z: f64 = rng.sample(StandardNormal);
+                    let dv = *sd * z;
+                    v[k][l] += dv;
+                    p.kick[k] += dv;
+                }
+                v2[l] = v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l];
             }
         }
-        let v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        p.start.s2 += v2;
-        p.start.vmax2 = p.start.vmax2.max(v2);
-        for k in 0..3 {
-            b.v[k][i] = v[k];
+        for l in 0..m {
+            p.start.s2 += v2[l];
+            p.start.vmax2 = p.start.vmax2.max(v2[l]);
+        }
+        for (k, vk) in vv.iter_mut().enumerate() {
+            vk[i0..i0 + m].copy_from_slice(&v[k][..m]);
         }
     }
+    p.moments = acc.moments(n);
     p
 }
 
