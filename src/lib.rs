@@ -3,6 +3,9 @@
 //! Data flows one way: [`scene::Scene`] -> particle state -> stepping (DSMC or MD) ->
 //! observers -> [`report`]. The stepping code knows nothing about files.
 
+// Component loops `for k in 0..3` over several 3-vectors at once read better indexed.
+#![allow(clippy::needless_range_loop)]
+
 pub mod cli;
 pub mod compare;
 pub mod dsmc;

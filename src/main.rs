@@ -328,11 +328,10 @@ fn options(a: &RunArgs) -> Result<run::RunOptions, String> {
             Some(run::Target { observable: a.target_observable.clone(), rel_stderr: x })
         }
     };
-    if let Some(w) = a.max_wall_s {
-        if !(w.is_finite() && w > 0.0) {
+    if let Some(w) = a.max_wall_s
+        && !(w.is_finite() && w > 0.0) {
             return Err(format!("flag --max-wall-s = {w}: allowed range (0, inf)"));
         }
-    }
     Ok(run::RunOptions { checkpoint: a.checkpoint.clone(), checkpoint_every_s: a.checkpoint_every_s, target, max_wall_s: a.max_wall_s })
 }
 
@@ -394,12 +393,11 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
             scene.warnings.push(format!("settings adjusted for --target-stderr: {c}"));
         }
     }
-    if let Some(reps) = &resume {
-        if reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles)) {
+    if let Some(reps) = &resume
+        && (reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles))) {
             eprintln!("dsmc: bad input: flag --resume: the checkpoint's replicas do not match its scene");
             return 2;
         }
-    }
     let sink = match cli::OutputSink::open(a.out.as_deref()) {
         Ok(s) => s,
         Err(e) => {
@@ -431,13 +429,12 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
         }
     };
     let result = dsmc::report::result(&scene, &outcome, argv);
-    if !quiet {
-        if let Some(w) = result["warnings"].as_array() {
+    if !quiet
+        && let Some(w) = result["warnings"].as_array() {
             for w in w {
                 eprintln!("dsmc: warning: {}", w.as_str().unwrap_or_default());
             }
         }
-    }
     let complete = result["complete"].as_bool().unwrap_or(false);
     if let Err(e) = sink.write(&result) {
         eprintln!("dsmc: failed to write the result: {e}");

@@ -16,11 +16,10 @@ fn est(e: Estimate) -> Value {
 }
 
 fn put(m: &mut Map<String, Value>, key: &str, e: Option<Estimate>) {
-    if let Some(e) = e {
-        if e.mean.is_finite() && e.stderr.is_finite() {
+    if let Some(e) = e
+        && e.mean.is_finite() && e.stderr.is_finite() {
             m.insert(key.into(), est(e));
         }
-    }
 }
 
 /// Finite numbers only: JSON has no NaN, and a result never carries one.
@@ -205,8 +204,8 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     let mut theory = theory_block(scene, meas.coefficients.as_ref());
     if let (Some(noise), Some(c), Value::Object(th)) = (&out.noise, meas.coefficients.as_ref(), &mut theory) {
         // Energy balance with the measured coefficients (eq:psi_tr), beside the measured T.
-        if let Ok(zs) = theory::closed::zeta_star(scene.eps, scene.beta, scene.q, c) {
-            if let Ok(t) = theory::closed::steady_temperature_white_noise(
+        if let Ok(zs) = theory::closed::zeta_star(scene.eps, scene.beta, scene.q, c)
+            && let Ok(t) = theory::closed::steady_temperature_white_noise(
                 noise.chi,
                 scene.mass,
                 scene.sigma,
@@ -216,7 +215,6 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
             ) {
                 th.insert("T_energy_balance".into(), json!(t));
             }
-        }
     }
     let (state_key, state) = state_check(scene, recs, &mut warnings);
     let c: Vec<_> = recs.iter().map(|r| r.counters).collect();
@@ -229,20 +227,18 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     }
     let incomplete: Vec<String> = recs.iter().filter_map(|r| r.incomplete.clone()).chain(out.failure.clone()).collect();
     for (name, e) in [("D_over_DE", meas.d_over_de), ("T", meas.t)] {
-        if let Some(e) = e {
-            if e.samples < 8 {
+        if let Some(e) = e
+            && e.samples < 8 {
                 warnings.push(format!("{name}: only {} batch values behind the error bar; it is rough", e.samples));
             }
-        }
     }
     if out.wall_limited {
         warnings.push("stopped by --max-wall-s: the window is shorter than asked for".into());
     }
-    if let Some(t) = &out.target {
-        if !t.reached {
+    if let Some(t) = &out.target
+        && !t.reached {
             warnings.push(format!("target not reached: {}", t.reason));
         }
-    }
     let lag1 = estimate::lag1_correlation(recs, |b| Some(b.a20));
     if lag1.is_some_and(|x| x > 0.3) {
         warnings.push("batch means of a20 are correlated (lag-1 > 0.3): lengthen the batches".into());

@@ -320,8 +320,8 @@ pub fn run_with(
     let bytes = crate::gas::Gas::new(1, cfg.spin, cfg.track).bytes() as f64
         * if scene.particles > cfg.block_size * 3 / 2 { 2.0 } else { 1.0 };
     let need = bytes * scene.particles as f64 * scene.replicas as f64;
-    if let Some(avail) = available_memory() {
-        if need > 0.9 * avail {
+    if let Some(avail) = available_memory()
+        && need > 0.9 * avail {
             return Err(RunFailure::BadInput(format!(
                 "particles = {} x replicas = {} needs {:.1} GB of particle data ({bytes} bytes per particle), more than the {:.1} GB available",
                 scene.particles,
@@ -330,7 +330,6 @@ pub fn run_with(
                 avail / 1e9
             )));
         }
-    }
     let ((reps, target, failure, wall_limited), threads) = in_pool(scene.threads, || {
         drive(&cfg, scene, file, ctl, opts, resume, start)
     })?;
@@ -419,15 +418,14 @@ fn drive(
             }
         }
         let finished = all_done || stopped || over_wall || target_met;
-        if let Some(path) = &opts.checkpoint {
-            if finished || last_ck.elapsed().as_secs_f64() >= opts.checkpoint_every_s {
+        if let Some(path) = &opts.checkpoint
+            && (finished || last_ck.elapsed().as_secs_f64() >= opts.checkpoint_every_s) {
                 if let Err(e) = write_checkpoint(path, file, &reps) {
                     failure = Some(e);
                     break;
                 }
                 last_ck = Instant::now();
             }
-        }
         if finished {
             wall_limited = over_wall && !target_met && !all_done;
             if target_met || wall_limited {

@@ -305,11 +305,10 @@ impl Scene {
             return Err(bad(&o("replicas"), replicas, "allowed range [1, 100000]"));
         }
         let threads = f.threads;
-        if let Some(t) = threads {
-            if !(1..=1024).contains(&t) {
+        if let Some(t) = threads
+            && !(1..=1024).contains(&t) {
                 return Err(bad(&o("threads"), t, "allowed range [1, 1024]"));
             }
-        }
         // The HCS step only sets how long cache blocks live (the collisions inside are exact in
         // continuous time); under white noise it is also the splitting step of the kicks, whose
         // O(dtau^2) error in T and r is below the statistical error from dtau = 0.25 on
@@ -420,15 +419,14 @@ impl Scene {
                 let mut l = list.clone();
                 l.sort();
                 l.dedup();
-                if smooth {
-                    if let Some(x) = l.iter().find(|x| x.needs_spin()) {
+                if smooth
+                    && let Some(x) = l.iter().find(|x| x.needs_spin()) {
                         return Err(bad(
                             &o("observables"),
                             x.name(),
                             "spin observables need rough spheres (beta > -1): smooth spheres never change their spins",
                         ));
                     }
-                }
                 l
             }
             None => Observable::ALL.iter().copied().filter(|x| !(smooth && x.needs_spin())).collect(),

@@ -60,12 +60,11 @@ proptest! {
 
     #[test]
     fn arbitrary_objects_are_rejected_naming_a_field_they_hold(v in arb_json()) {
-        if let Value::Object(o) = &v {
-            if let Err(field) = check(&v.to_string()) {
+        if let Value::Object(o) = &v
+            && let Err(field) = check(&v.to_string()) {
                 let named = o.keys().any(|k| field.contains(k.as_str()));
                 prop_assert!(named || field.contains("scene field `.`"), "{field} names none of {:?}", o.keys().collect::<Vec<_>>());
             }
-        }
     }
 
     #[test]
