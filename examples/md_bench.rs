@@ -21,11 +21,16 @@ fn cpu_seconds() -> f64 {
 
 fn main() {
     let engine_only = std::env::args().any(|a| a == "--engine-only");
+    // `--n=8000` restricts the engine runs to one size (for valgrind runs)
+    let only_n: Option<usize> = std::env::args().find_map(|a| a.strip_prefix("--n=").and_then(|x| x.parse().ok()));
     let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     let cpp = args.first().copied().unwrap_or(20.0);
     let spacings: Vec<f64> = if args.len() > 1 { args[1..].to_vec() } else { vec![0.65] };
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
     for &n in &[8000usize, 64000] {
+        if only_n.is_some_and(|k| k != n) {
+            continue;
+        }
         let mut cfg = MdConfig::paper(mat, 1);
         cfg.particles = n;
         cfg.box_len = 132.0 * (n as f64 / 8000.0).cbrt();

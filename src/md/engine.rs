@@ -99,6 +99,10 @@ pub struct Engine {
     /// `next` array stays in L1 while neighbour scans walk it.
     head: Vec<u32>,
     next: Vec<u32>,
+    /// `around[k][c]`: the cells at offsets -1, 0, +1 from cell coordinate `c` along axis `k`
+    /// as index contributions (`c`, `c m`, `c m^2`) with the image shift of their particles,
+    /// tabulated so that scans do no periodic wrapping.
+    around: [Vec<[(usize, f64); 3]>; 3],
     tree: EventTree,
     t: f64,
     tc_dt: f64,
@@ -192,6 +196,7 @@ impl Engine {
             origin,
             head: vec![NONE; m * m * m],
             next: vec![NONE; n],
+            around: Default::default(),
             tree: EventTree::new(n),
             t: 0.0,
             tc_dt,
@@ -200,6 +205,17 @@ impl Engine {
             vbuf: Vec::new(),
             stats: EngineStats::default(),
         };
+        for k in 0..3 {
+            let stride = m.pow(k as u32);
+            e.around[k] = (0..m as u32)
+                .map(|c| {
+                    [-1, 0, 1].map(|d| {
+                        let (cd, s) = e.wrap(c, d);
+                        (cd as usize * stride, s)
+                    })
+                })
+                .collect();
+        }
         for i in 0..n {
             e.link(i);
         }
@@ -351,20 +367,17 @@ impl Engine {
         }
     }
 
-    /// Scans the cells at the given offsets (per axis) around `i`'s cell.
+    /// Scans the cells at offsets `lo[k] - 1 ..= hi[k] - 1` (per axis `k`) around `i`'s cell.
     #[inline(always)]
-    fn scan(&self, i: usize, ranges: [&[i32]; 3], best: &mut (f64, u32)) {
+    fn scan(&self, i: usize, lo: [usize; 3], hi: [usize; 3], best: &mut (f64, u32)) {
         let xi = self.pos_now(i);
         let vi = self.p[i].b.v;
         let c = self.p[i].s.cc;
-        for &dz in ranges[2] {
-            let (cz, sz) = self.wrap(c[2], dz);
-            for &dy in ranges[1] {
-                let (cy, sy) = self.wrap(c[1], dy);
-                let row = (cz as usize * self.m + cy as usize) * self.m;
-                for &dx in ranges[0] {
-                    let (cx, sx) = self.wrap(c[0], dx);
-                    self.scan_cell(i, xi, vi, row + cx as usize, [sx, sy, sz], best);
+        let ax = [self.around[0][c[0] as usize], self.around[1][c[1] as usize], self.around[2][c[2] as usize]];
+        for &(cz, sz) in &ax[2][lo[2]..hi[2]] {
+            for &(cy, sy) in &ax[1][lo[1]..hi[1]] {
+                for &(cx, sx) in &ax[0][lo[0]..hi[0]] {
+                    self.scan_cell(i, xi, vi, cz + cy + cx, [sx, sy, sz], best);
                 }
             }
         }
@@ -381,9 +394,8 @@ impl Engine {
 
     /// Full collision prediction of `i` over its 27 neighbour cells.
     fn predict_collision(&mut self, i: usize) {
-        const ALL: [i32; 3] = [-1, 0, 1];
         let mut best = (f64::INFINITY, NONE);
-        self.scan(i, [&ALL, &ALL, &ALL], &mut best);
+        self.scan(i, [0; 3], [3; 3], &mut best);
         self.store_collision(i, best);
     }
 
@@ -537,12 +549,10 @@ impl Engine {
         // already scanned, and only the slab of newly adjacent cells needs a look.
         let (p, pc, ct) = (self.p[i].s.partner, self.p[i].s.pcount, self.p[i].s.coll_t);
         if p == NONE || self.p[p as usize].s.count == pc {
-            const ALL: [i32; 3] = [-1, 0, 1];
-            let side = [if up { 1 } else { -1 }];
-            let mut ranges: [&[i32]; 3] = [&ALL, &ALL, &ALL];
-            ranges[k] = &side;
+            let (mut lo, mut hi) = ([0; 3], [3; 3]);
+            (lo[k], hi[k]) = if up { (2, 3) } else { (0, 1) };
             let mut best = (ct, p);
-            self.scan(i, ranges, &mut best);
+            self.scan(i, lo, hi, &mut best);
             if best.1 != p {
                 self.store_collision(i, best);
             }

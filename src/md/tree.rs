@@ -1,61 +1,130 @@
-//! A complete binary (tournament) tree over per-particle next-event times: O(log N) update, O(1) minimum.
+//! A complete 4-ary tournament tree over per-particle next-event times: O(log N) update, O(1) minimum.
+//!
+//! Why 4-ary: the four children of a node are 4 x 16 bytes, one aligned cache line, so replaying
+//! a path reads one line per level and there are half as many levels as in a binary tree
+//! (7 for N = 8000, 8 for N = 64000); the minimum of four keys is a short branch-light
+//! sequence. Ties go to the lowest particle index, as in a binary tournament tree, so the
+//! order of events is the same.
 
-/// Node `k` holds the earliest `(time, particle)` of its subtree; leaves sit at `p + i`.
-/// Keys live in the nodes, so replaying a path reads one cache line per level. Padding leaves
-/// (`i >= n`) keep an infinite key, so they never win.
+/// `(time, particle)` of a node: the earliest event of its subtree.
+type Node = (f64, u32);
+
+/// The four children of one node, aligned to a cache line.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Group([Node; 4]);
+
+/// Logical node `x` (root 0) has children `4x + 1 ..= 4x + 4`; node `x` is stored at flat
+/// position `x + 3` (entry `(x + 3) % 4` of `group[(x + 3) / 4]`), so the children of `x`
+/// fill exactly `group[x + 1]` and the root sits alone in `group[0]`. Leaves are the nodes of
+/// the last level, `first + i` for particle `i`. Padding leaves (`i >= n`) keep an infinite
+/// key, so they never win.
 #[derive(Clone, Debug)]
 pub struct EventTree {
-    p: usize,
-    node: Vec<(f64, u32)>,
+    /// Logical index of the first leaf.
+    first: usize,
+    group: Vec<Group>,
 }
 
 impl EventTree {
     pub fn new(n: usize) -> Self {
-        let p = n.next_power_of_two().max(2);
-        let mut node = vec![(f64::INFINITY, 0u32); 2 * p];
-        for i in 0..p {
-            node[p + i].1 = i as u32;
+        // 4^depth leaves, at least 4 (the root has a full group of children)
+        let mut leaves = 4usize;
+        while leaves < n {
+            leaves *= 4;
         }
-        let mut t = EventTree { p, node };
+        let first = (leaves - 1) / 3;
+        let nodes = first + leaves;
+        let group = vec![Group([(f64::INFINITY, 0u32); 4]); (nodes + 3) / 4];
+        let mut t = EventTree { first, group };
+        for i in 0..leaves {
+            t.node_mut(first + i).1 = i as u32;
+        }
         t.build();
         t
     }
 
-    /// Recomputes every internal node (after many keys changed at once).
-    pub fn build(&mut self) {
-        for x in (1..self.p).rev() {
-            self.node[x] = self.winner(x);
-        }
+    /// Earliest of node `x`'s four children (the first of equal keys: lowest index).
+    #[inline(always)]
+    fn winner(&self, x: usize) -> Node {
+        let g = &self.group[x + 1].0;
+        let a = if g[1].0 < g[0].0 { g[1] } else { g[0] };
+        let b = if g[3].0 < g[2].0 { g[3] } else { g[2] };
+        if b.0 < a.0 { b } else { a }
     }
 
     #[inline(always)]
-    fn winner(&self, x: usize) -> (f64, u32) {
-        let (a, b) = (self.node[2 * x], self.node[2 * x + 1]);
-        if a.0 <= b.0 { a } else { b }
+    fn node_mut(&mut self, x: usize) -> &mut Node {
+        let p = x + 3;
+        &mut self.group[p / 4].0[p % 4]
+    }
+
+    /// Recomputes every internal node (after many keys changed at once).
+    pub fn build(&mut self) {
+        for x in (0..self.first).rev() {
+            *self.node_mut(x) = self.winner(x);
+        }
     }
 
     /// Sets the key of particle `i` without touching the tree (call [`EventTree::build`] after).
     #[inline(always)]
     pub fn set_key(&mut self, i: usize, k: f64) {
-        self.node[self.p + i].0 = k;
+        let x = self.first + i;
+        self.node_mut(x).0 = k;
     }
 
-    /// Sets the key of particle `i` and replays its path to the root.
+    /// Sets the key of particle `i` and replays its path towards the root, stopping where a
+    /// node comes out unchanged (then so do all above it).
     #[inline(always)]
     pub fn update(&mut self, i: usize, k: f64) {
-        let mut x = self.p + i;
-        self.node[x].0 = k;
-        x >>= 1;
+        let mut x = self.first + i;
+        self.node_mut(x).0 = k;
         while x > 0 {
-            self.node[x] = self.winner(x);
-            x >>= 1;
+            x = (x - 1) / 4;
+            let w = self.winner(x);
+            let n = self.node_mut(x);
+            if n.1 == w.1 && n.0.to_bits() == w.0.to_bits() {
+                return;
+            }
+            *n = w;
         }
     }
 
     /// The particle with the earliest event, and its time.
     #[inline(always)]
     pub fn top(&self) -> (usize, f64) {
-        let (t, i) = self.node[1];
+        let (t, i) = self.group[0].0[3];
         (i as usize, t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::EventTree;
+
+    /// The tree always reports the earliest key, ties to the lowest index.
+    #[test]
+    fn tracks_the_minimum() {
+        for n in [2usize, 3, 5, 17, 100] {
+            let mut t = EventTree::new(n);
+            let mut keys = vec![f64::INFINITY; n];
+            let mut s = 12345u64;
+            for step in 0..2000 {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let i = (s >> 33) as usize % n;
+                let k = ((s >> 40) % 50) as f64;
+                keys[i] = k;
+                if step % 97 == 0 {
+                    for (j, &kj) in keys.iter().enumerate() {
+                        t.set_key(j, kj);
+                    }
+                    t.build();
+                } else {
+                    t.update(i, k);
+                }
+                let best = (0..n).fold(0, |b, j| if keys[j] < keys[b] { j } else { b });
+                assert_eq!(t.top(), (best, keys[best]), "n = {n}, step {step}");
+            }
+        }
     }
 }
