@@ -2,10 +2,11 @@
 //! the Sonine theory of r and the cumulants, and the Galerkin D/D_E.
 //!
 //! Tolerances. The Sonine theory is linear in the cumulants; its error is of the order of the
-//! squares of the cumulants and of the neglected higher Sonine terms, which the independent
-//! derivation of PHYSICS.md puts at about 0.002 for the cumulants (its DSMC: a20 -0.008 vs
-//! theory -0.0060 at beta = 0.5) and 1 % for r. So: |dev| <= 3 stderr + 0.003 for the
-//! cumulants, 3 stderr + 1 % for r. The 5-function Galerkin D/D_E is within about 1 % of the
+//! squares of the cumulants and of the neglected higher Sonine terms: about 0.002 where the
+//! cumulants are small (PHYSICS.md: its DSMC has a20 -0.008 vs theory -0.0060 at beta = 0.5) and
+//! growing with the cumulant itself (first Sonine values are 5-12 % off, PHYSICS.md). So, the
+//! project's one rule for the linearised cumulants (also in validation/figure/checks.md):
+//! |dev| <= 3 stderr + 0.003 + 15 % of |theory|; 3 stderr + 1 % for r. The 5-function Galerkin D/D_E is within about 1 % of the
 //! Boltzmann value (issue 4): 3 stderr + 1.5 %.
 
 mod common;
@@ -25,10 +26,11 @@ fn sonine_theory_and_galerkin_against_dsmc_at_eps_09() {
         println!("beta = {beta}");
         let r = est(&recs, |b| b.r);
         assert_close("  r", r, f("r"), 3.0, 0.01 * f("r"));
-        assert_close("  a20", est(&recs, |b| Some(b.a20)), f("a20"), 3.0, 0.003);
-        assert_close("  a02", est(&recs, |b| b.a02), f("a02"), 3.0, 0.003);
-        assert_close("  a11", est(&recs, |b| b.a11), f("a11"), 3.0, 0.003);
-        assert_close("  b", est(&recs, |b| b.bbar.map(|x| 1.5 * x)), f("b"), 3.0, 0.003);
+        let allow = |k: &str| 0.003 + 0.15 * f(k).abs();
+        assert_close("  a20", est(&recs, |b| Some(b.a20)), f("a20"), 3.0, allow("a20"));
+        assert_close("  a02", est(&recs, |b| b.a02), f("a02"), 3.0, allow("a02"));
+        assert_close("  a11", est(&recs, |b| b.a11), f("a11"), 3.0, allow("a11"));
+        assert_close("  b", est(&recs, |b| b.bbar.map(|x| 1.5 * x)), f("b"), 3.0, allow("b"));
         let g = th["D_over_DE_galerkin_sonine"].as_f64().unwrap();
         assert_close("  D/D_E vs Galerkin", est(&recs, |b| b.d_over_de), g, 3.0, 0.015 * g);
     }

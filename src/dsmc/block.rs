@@ -177,12 +177,13 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
         let (i, j, acc) = candidate(rng, g);
         k += 1;
         // SAFETY: `candidate` returns indices below `g`, the common length of every array here.
-        let (v1, v2) = unsafe {
+        let load = |i: usize, j: usize| unsafe {
             (
                 [*b.v[0].get_unchecked(i), *b.v[1].get_unchecked(i), *b.v[2].get_unchecked(i)],
                 [*b.v[0].get_unchecked(j), *b.v[1].get_unchecked(j), *b.v[2].get_unchecked(j)],
             )
         };
+        let (v1, v2) = load(i, j);
         let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
         let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
         // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper end an
@@ -227,6 +228,10 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             next_ck += 1;
         }
         st.collisions += 1;
+        // Reload the pair (from L1) rather than keep it live through the candidate loop, where
+        // holding six velocities spills registers on every (mostly rejected) candidate.
+        let (v1, v2) = load(std::hint::black_box(i), j);
+        let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
         let gabs = gg.sqrt();
         let e = sample_contact_direction(rng, v12, gabs);
         let (mut a, mut c) = (v1, v2);
@@ -419,8 +424,8 @@ pub fn prepare_block<const SPIN: bool>(
     let mut kick = kick;
     let n = b.len();
     let [vx, vy, vz] = &mut b.v;
-    let mut vv = [&mut vx[..n], &mut vy[..n], &mut vz[..n]];
-    let mut ss = if SPIN {
+    let vv = [&mut vx[..n], &mut vy[..n], &mut vz[..n]];
+    let ss = if SPIN {
         let [sx, sy, sz] = &mut b.s;
         [&mut sx[..n], &mut sy[..n], &mut sz[..n]]
     } else {
@@ -428,56 +433,70 @@ pub fn prepare_block<const SPIN: bool>(
     };
     // LANES particles at a time; a short last group is padded with particles at rest, whose
     // terms are exact zeros (and which are neither stored nor kicked).
-    for i0 in (0..n).step_by(LANES) {
-        let m = (n - i0).min(LANES);
-        let get = |a: &[f64], k: usize, l: usize| if l < m { a[i0 + l] } else { 0.0 };
-        let mut v: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * (get(vv[k], k, l) - shift[k])));
-        if m < LANES {
-            for vk in v.iter_mut() {
-                vk[m..].fill(0.0);
+    let mut group = |v, s, m| prepare_group::<SPIN>(&mut acc, &mut p, v, s, m, lambda, shift, &mut kick);
+    let full = n - n % LANES;
+    for i0 in (0..full).step_by(LANES) {
+        let load = |a: &[f64]| -> Lanes { a[i0..i0 + LANES].try_into().unwrap() };
+        let v = [load(vv[0]), load(vv[1]), load(vv[2])];
+        let s = if SPIN { [load(ss[0]), load(ss[1]), load(ss[2])] } else { [[0.0; LANES]; 3] };
+        let (v, s) = group(v, s, LANES);
+        for k in 0..3 {
+            vv[k][i0..i0 + LANES].copy_from_slice(&v[k]);
+            if SPIN {
+                ss[k][i0..i0 + LANES].copy_from_slice(&s[k]);
             }
         }
-        let mut v2 = lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l]);
-        acc.add_v(v, v2);
-        if SPIN {
-            let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * get(ss[k], k, l)));
-            for (k, sk) in ss.iter_mut().enumerate() {
-                sk[i0..i0 + m].copy_from_slice(&s[k][..m]);
+    }
+    for i in full..n {
+        let pad = |a: &[f64]| -> Lanes { lanes(|l| if l == 0 { a[i] } else { 0.0 }) };
+        let v = [pad(vv[0]), pad(vv[1]), pad(vv[2])];
+        let s = if SPIN { [pad(ss[0]), pad(ss[1]), pad(ss[2])] } else { [[0.0; LANES]; 3] };
+        let (v, s) = group(v, s, 1);
+        for k in 0..3 {
+            vv[k][i] = v[k][0];
+            if SPIN {
+                ss[k][i] = s[k][0];
             }
-            acc.add_s(v, v2, s);
-        }
-        if let Some((sd, rng)) = kick.as_mut() {
-            for l in 0..m {
-                for k in 0..3 {
-                    let z: f64 = rng.sample(StandardNormal);
-                    let dv = *sd * z;
-                    v[k][l] += dv;
-                    p.kick[k] += dv;
-                }
-                v2[l] = v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l];
-            }
-        }
-        for l in 0..m {
-            p.start.s2 += v2[l];
-            p.start.vmax2 = p.start.vmax2.max(v2[l]);
-        }
-        for (k, vk) in vv.iter_mut().enumerate() {
-            vk[i0..i0 + m].copy_from_slice(&v[k][..m]);
         }
     }
     p.moments = acc.moments(n);
     p
 }
 
-/// Advances every tracked displacement to the end of the step (`t = dt`) and restarts the
-/// per-particle clocks.
-pub fn flush_displacements(b: &mut BlockView<'_>, dt: f64) {
-    for i in 0..b.len() {
-        let tau = dt - b.t[i];
-        for k in 0..3 {
-            b.x[k][i] += b.v[k][i] * tau;
-        }
-        b.t[i] = 0.0;
+/// One group of `LANES` particles of [`prepare_block`], of which the first `m` are real.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn prepare_group<const SPIN: bool>(
+    acc: &mut MomentAcc,
+    p: &mut Prepared,
+    v: [Lanes; 3],
+    s: [Lanes; 3],
+    m: usize,
+    lambda: f64,
+    shift: [f64; 3],
+    kick: &mut Option<(f64, &mut Rng)>,
+) -> ([Lanes; 3], [Lanes; 3]) {
+    let mut v: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| if l < m { lambda * (v[k][l] - shift[k]) } else { 0.0 }));
+    let mut v2 = lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l]);
+    acc.add_v(v, v2);
+    let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * s[k][l]));
+    if SPIN {
+        acc.add_s(v, v2, s);
     }
+    if let Some((sd, rng)) = kick.as_mut() {
+        for l in 0..m {
+            for k in 0..3 {
+                let z: f64 = rng.sample(StandardNormal);
+                let dv = *sd * z;
+                v[k][l] += dv;
+                p.kick[k] += dv;
+            }
+            v2[l] = v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l];
+        }
+    }
+    for l in 0..m {
+        p.start.s2 += v2[l];
+        p.start.vmax2 = p.start.vmax2.max(v2[l]);
+    }
+    (v, s)
 }
-

@@ -5,7 +5,7 @@
 //! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
 //! displacement of PHYSICS.md is `X~ = X 2 sqrt(2/pi)` (because `v_T tau_c` is constant).
 
-use super::block::{collide_block, flush_displacements, prepare_block, BlockView, CollisionStats};
+use super::block::{collide_block, prepare_block, BlockView, CollisionStats};
 use crate::gas::Gas;
 use crate::model::Material;
 use crate::observe::{Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot};
@@ -187,6 +187,8 @@ struct StepPlan {
     kick_sd: f64,
     /// Restart the displacements (window start).
     reset_tracks: bool,
+    /// Every displacement `x` is 0 at the start of the step (the previous one closed a segment).
+    x_zero: bool,
     /// This step closes an MSD segment; `with_prev`: a previous segment exists.
     segment_end: bool,
     with_prev: bool,
@@ -227,7 +229,7 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
     plan: &StepPlan,
 ) -> BlockReport {
     if let Some((a, lay, offsets)) = src {
-        gather(a, lay, offsets, b, view);
+        gather(a, lay, offsets, b, view, plan);
     }
     let mut rep = BlockReport::default();
     if TRACK && plan.reset_tracks {
@@ -246,35 +248,63 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
     let mut rng = stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64);
     rep.coll = collide_block::<SPIN, TRACK>(&cfg.material, view, prep.start, plan.dt, CHECKPOINTS, &mut rng);
     if TRACK {
-        flush_displacements(view, plan.dt);
+        close_tracks(view, plan, &mut rep);
     }
     if let Some(rng) = noise.as_mut() {
         kick(&mut view.v, plan.kick_sd, rng, &mut rep.kick);
     }
-    if TRACK {
-        for i in 0..view.len() {
-            let d = [view.x[0][i], view.x[1][i], view.x[2][i]];
-            let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            rep.x2 += d2;
-            if plan.segment_end {
-                rep.seg_d2 += d2;
-                if plan.with_prev {
-                    let dp = d[0] * view.p[0][i] + d[1] * view.p[1][i] + d[2] * view.p[2][i];
-                    rep.seg_q += d2 + 2.0 * dp;
-                }
-                for k in 0..3 {
-                    view.p[k][i] = d[k];
-                    view.x[k][i] = 0.0;
-                }
+    rep
+}
+
+/// The closing pass of the tracers, one sweep: advance every displacement to the end of the step
+/// (`t = dt`, with the velocities before the closing half-kick) and restart the per-particle
+/// clocks; sum `|x|^2`; and, when the step closes an MSD segment, its sums, with `p <- x` and
+/// `x <- 0`.
+fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport) {
+    let n = view.len();
+    let BlockView { v, x, p, t, .. } = view;
+    let v: [&[f64]; 3] = [&v[0][..n], &v[1][..n], &v[2][..n]];
+    let [x0, x1, x2] = x;
+    let x: [&mut [f64]; 3] = [&mut x0[..n], &mut x1[..n], &mut x2[..n]];
+    let [p0, p1, p2] = p;
+    let p: [&mut [f64]; 3] = [&mut p0[..n], &mut p1[..n], &mut p2[..n]];
+    let t = &mut t[..n];
+    let (mut x2s, mut seg_d2, mut seg_q) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let tau = plan.dt - t[i];
+        t[i] = 0.0;
+        let d = [x[0][i] + v[0][i] * tau, x[1][i] + v[1][i] * tau, x[2][i] + v[2][i] * tau];
+        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        x2s += d2;
+        if plan.segment_end {
+            seg_d2 += d2;
+            if plan.with_prev {
+                let dp = d[0] * p[0][i] + d[1] * p[1][i] + d[2] * p[2][i];
+                seg_q += d2 + 2.0 * dp;
+            }
+            for k in 0..3 {
+                p[k][i] = d[k];
+                x[k][i] = 0.0;
+            }
+        } else {
+            for k in 0..3 {
+                x[k][i] = d[k];
             }
         }
     }
-    rep
+    rep.x2 += x2s;
+    rep.seg_d2 += seg_d2;
+    rep.seg_q += seg_q;
 }
 
 /// Fills block `b` of the new layout: chunk `j` comes from block `(b + offsets[j]) mod m` of the
 /// old one; the extra particle of a long block stays where it is.
-fn gather(a: &Gas, lay: &Layout, offsets: &[usize], b: usize, view: &mut BlockView<'_>) {
+///
+/// Memory traffic is what limits large gases here, so arrays whose content is known are not
+/// copied: the per-particle clocks `t` are 0 between steps in every array (the closing pass
+/// resets them; new arrays start at 0), and `x` is 0 after a step that closed an MSD segment
+/// (and, like `p`, is cleared anyway at the window start).
+fn gather(a: &Gas, lay: &Layout, offsets: &[usize], b: usize, view: &mut BlockView<'_>, plan: &StepPlan) {
     let k = offsets.len();
     let copy = |dst: &mut [f64], srcv: &[f64]| {
         if dst.is_empty() {
@@ -293,10 +323,16 @@ fn gather(a: &Gas, lay: &Layout, offsets: &[usize], b: usize, view: &mut BlockVi
     for c in 0..3 {
         copy(view.v[c], &a.v[c]);
         copy(view.s[c], &a.s[c]);
-        copy(view.x[c], &a.x[c]);
+        if plan.reset_tracks {
+            continue;
+        }
+        if plan.x_zero {
+            view.x[c].fill(0.0);
+        } else {
+            copy(view.x[c], &a.x[c]);
+        }
         copy(view.p[c], &a.p[c]);
     }
-    copy(view.t, &a.t);
 }
 
 /// Clock checkpoints per step (even: Simpson's rule).
@@ -499,6 +535,8 @@ impl Replica {
                 shift: self.shift,
                 kick_sd: (0.5 * kick_var_rate * dt).sqrt(),
                 reset_tracks,
+                // the previous step completed a batch, so closed a segment and cleared `x`
+                x_zero: self.in_window && self.batch.steps == 0 && self.batch_index > 0,
                 segment_end,
                 with_prev: self.batch_index > 0,
             };
