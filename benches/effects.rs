@@ -3,7 +3,7 @@
 //! variants alternate in the same run, and ratios of their best times are reported.
 //! Run: `cargo bench --bench effects`.
 
-use dsmc::dsmc::{run_replicas, Control, Drive, DsmcConfig};
+use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
 use dsmc::model::Material;
 
 fn cfg(beta: f64, spin: bool, track: bool) -> DsmcConfig {
@@ -29,7 +29,10 @@ fn cfg(beta: f64, spin: bool, track: bool) -> DsmcConfig {
 
 /// Best stepping time of `reps` runs (the least disturbed by other load on a shared machine).
 fn best(c: &DsmcConfig, reps: usize) -> (f64, u64) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let mut t = f64::INFINITY;
     let mut coll = 0;
     for _ in 0..reps {
@@ -44,9 +47,24 @@ fn main() {
     let reps = 3;
     println!("effects benchmark: N = 200000, 40 collisions per particle, 1 thread, best of {reps}");
     let pairs = [
-        ("smooth (beta = -1), tracers on", cfg(-1.0, false, true), "spins forced on", cfg(-1.0, true, true)),
-        ("rough (beta = 0.9), no tracking", cfg(0.9, true, false), "tracking on", cfg(0.9, true, true)),
-        ("smooth, no spins, no tracking", cfg(-1.0, false, false), "spins and tracking on", cfg(-1.0, true, true)),
+        (
+            "smooth (beta = -1), tracers on",
+            cfg(-1.0, false, true),
+            "spins forced on",
+            cfg(-1.0, true, true),
+        ),
+        (
+            "rough (beta = 0.9), no tracking",
+            cfg(0.9, true, false),
+            "tracking on",
+            cfg(0.9, true, true),
+        ),
+        (
+            "smooth, no spins, no tracking",
+            cfg(-1.0, false, false),
+            "spins and tracking on",
+            cfg(-1.0, true, true),
+        ),
     ];
     for (na, a, nb, b) in pairs {
         let (ta, ca) = best(&a, reps);

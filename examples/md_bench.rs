@@ -5,7 +5,7 @@
 //! q = 0.4, one thread, and then a full `run_md` of 1000 collisions per particle (deep cooling).
 
 use dsmc::dsmc::Control;
-use dsmc::md::{random_state, run_md_with_extras, Engine, MdConfig};
+use dsmc::md::{Engine, MdConfig, random_state, run_md_with_extras};
 use dsmc::model::Material;
 use std::time::Instant;
 
@@ -14,18 +14,33 @@ use std::time::Instant;
 fn cpu_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
     let after = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<f64> = after.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+    let f: Vec<f64> = after
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
     // fields 14 and 15 of stat; `after` starts at field 3 (the state letter is not a number)
-    if f.len() > 12 { (f[10] + f[11]) / 100.0 } else { f64::NAN }
+    if f.len() > 12 {
+        (f[10] + f[11]) / 100.0
+    } else {
+        f64::NAN
+    }
 }
 
 fn main() {
     let engine_only = std::env::args().any(|a| a == "--engine-only");
     // `--n=8000` restricts the engine runs to one size (for valgrind runs)
-    let only_n: Option<usize> = std::env::args().find_map(|a| a.strip_prefix("--n=").and_then(|x| x.parse().ok()));
-    let args: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let only_n: Option<usize> =
+        std::env::args().find_map(|a| a.strip_prefix("--n=").and_then(|x| x.parse().ok()));
+    let args: Vec<f64> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
     let cpp = args.first().copied().unwrap_or(20.0);
-    let spacings: Vec<f64> = if args.len() > 1 { args[1..].to_vec() } else { vec![0.65] };
+    let spacings: Vec<f64> = if args.len() > 1 {
+        args[1..].to_vec()
+    } else {
+        vec![0.65]
+    };
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
     for &n in &[8000usize, 64000] {
         if only_n.is_some_and(|k| k != n) {
@@ -37,7 +52,8 @@ fn main() {
         let state = random_state(&cfg, 0).unwrap();
         for &k in &spacings {
             let target = k * cfg.density().powf(-1.0 / 3.0);
-            let mut eng = Engine::new(mat, cfg.sigma, cfg.box_len, target, state.clone(), 0.0).unwrap();
+            let mut eng =
+                Engine::new(mat, cfg.sigma, cfg.box_len, target, state.clone(), 0.0).unwrap();
             let goal = (cpp * n as f64 / 2.0) as u64;
             let start = Instant::now();
             let cpu0 = cpu_seconds();

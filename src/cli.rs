@@ -16,12 +16,26 @@ pub struct OutputSink {
 
 impl OutputSink {
     pub fn open(path: Option<&Path>) -> Result<OutputSink, String> {
-        let Some(path) = path else { return Ok(OutputSink { target: None }) };
-        let name = path.file_name().ok_or_else(|| format!("flag --out = {}: not a file path", path.display()))?;
-        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-        std::fs::File::create(&tmp).map_err(|e| format!("flag --out = {}: cannot be written ({e})", path.display()))?;
-        Ok(OutputSink { target: Some((path.to_path_buf(), tmp)) })
+        let Some(path) = path else {
+            return Ok(OutputSink { target: None });
+        };
+        let name = path
+            .file_name()
+            .ok_or_else(|| format!("flag --out = {}: not a file path", path.display()))?;
+        let dir = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let tmp = dir.join(format!(
+            ".{}.{}.tmp",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        std::fs::File::create(&tmp)
+            .map_err(|e| format!("flag --out = {}: cannot be written ({e})", path.display()))?;
+        Ok(OutputSink {
+            target: Some((path.to_path_buf(), tmp)),
+        })
     }
 
     /// Removes the temporary file (bad input found late: no result file at all).
@@ -50,19 +64,29 @@ impl OutputSink {
 
 /// Collisions a scene will perform (for the progress bar).
 pub fn expected_collisions(scene: &Scene) -> u64 {
-    (scene.replicas as f64 * scene.particles as f64 * 0.5 * (scene.transient + scene.collisions_per_particle)) as u64
+    (scene.replicas as f64
+        * scene.particles as f64
+        * 0.5
+        * (scene.transient + scene.collisions_per_particle)) as u64
 }
 
 /// Runs `f` while a progress bar on standard error follows `ctl.collisions`.
-pub fn with_progress<T: Send>(show: bool, total: u64, ctl: &Control, f: impl FnOnce() -> T + Send) -> T {
+pub fn with_progress<T: Send>(
+    show: bool,
+    total: u64,
+    ctl: &Control,
+    f: impl FnOnce() -> T + Send,
+) -> T {
     if !show {
         return f();
     }
     let bar = indicatif::ProgressBar::new(total.max(1));
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent}% {msg} (eta {eta})")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {percent}% {msg} (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
     );
     let done = std::sync::atomic::AtomicBool::new(false);
     std::thread::scope(|s| {

@@ -5,8 +5,8 @@
 use crate::dsmc::Control;
 use crate::report;
 use crate::run;
-use crate::scene::{MdSpec, Method, Scene, SceneFile, DEFAULT_SCENE};
-use serde_json::{json, Value};
+use crate::scene::{DEFAULT_SCENE, MdSpec, Method, Scene, SceneFile};
+use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -31,7 +31,12 @@ const QUANTITIES: [&str; 7] = ["r", "a20", "a02", "a11", "bbar", "zeta_star", "D
 
 fn scenes(a: &CompareArgs) -> Result<(SceneFile, SceneFile), String> {
     let text = match &a.config {
-        Some(p) => std::fs::read_to_string(p).map_err(|e| format!("cannot read scene file {} (flag --config): {e}", p.display()))?,
+        Some(p) => std::fs::read_to_string(p).map_err(|e| {
+            format!(
+                "cannot read scene file {} (flag --config): {e}",
+                p.display()
+            )
+        })?,
         None => DEFAULT_SCENE.to_string(),
     };
     let base = SceneFile::parse(&text).map_err(|e| e.to_string())?;
@@ -44,7 +49,9 @@ fn scenes(a: &CompareArgs) -> Result<(SceneFile, SceneFile), String> {
     if md.md.is_none() {
         let n = md.particles.unwrap_or(8000) as f64;
         let density = md.density.unwrap_or(crate::scene::PAPER_DENSITY);
-        md.md = Some(MdSpec { box_len: (n / density).cbrt() });
+        md.md = Some(MdSpec {
+            box_len: (n / density).cbrt(),
+        });
     }
     md.density = None;
     if let Some(c) = a.md_collisions_per_particle {
@@ -78,18 +85,36 @@ pub fn table(d: &Value, m: &Value) -> String {
     out.push_str("| --- | --- | --- | --- | --- | --- |\n");
     for q in QUANTITIES {
         let (a, b) = (&d["measured"][q], &m["measured"][q]);
-        let diff = match (a["mean"].as_f64(), b["mean"].as_f64(), a["stderr"].as_f64(), b["stderr"].as_f64()) {
+        let diff = match (
+            a["mean"].as_f64(),
+            b["mean"].as_f64(),
+            a["stderr"].as_f64(),
+            b["stderr"].as_f64(),
+        ) {
             (Some(x), Some(y), Some(sx), Some(sy)) => {
                 let se = (sx * sx + sy * sy).sqrt();
-                (format!("{:+.5}", y - x), if se > 0.0 { format!("{:.1}", (y - x) / se) } else { "—".into() })
+                (
+                    format!("{:+.5}", y - x),
+                    if se > 0.0 {
+                        format!("{:.1}", (y - x) / se)
+                    } else {
+                        "—".into()
+                    },
+                )
             }
             _ => ("—".into(), "—".into()),
         };
         let th = &d["theory"];
         let theory = match q {
-            "D_over_DE" => th["D_over_DE_galerkin"].as_f64().map(|x| format!("{x:.5} (Galerkin)")),
-            "zeta_star" => th["zeta_star_sonine"].as_f64().map(|x| format!("{x:.5} (eq:psi_tr)")),
-            "bbar" => th["sonine"]["bbar"].as_f64().map(|x| format!("{x:.5} (Sonine)")),
+            "D_over_DE" => th["D_over_DE_galerkin"]
+                .as_f64()
+                .map(|x| format!("{x:.5} (Galerkin)")),
+            "zeta_star" => th["zeta_star_sonine"]
+                .as_f64()
+                .map(|x| format!("{x:.5} (eq:psi_tr)")),
+            "bbar" => th["sonine"]["bbar"]
+                .as_f64()
+                .map(|x| format!("{x:.5} (Sonine)")),
             _ => th["sonine"][q].as_f64().map(|x| format!("{x:.5} (Sonine)")),
         };
         out.push_str(&format!(
@@ -122,7 +147,12 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
     let mut results = Vec::new();
     for s in [&sd, &sm] {
         if !a.quiet {
-            eprintln!("dsmc compare: running {} ({} particles, {} collisions per particle)", if s.method == Method::Md { "MD" } else { "DSMC" }, s.particles, s.collisions_per_particle);
+            eprintln!(
+                "dsmc compare: running {} ({} particles, {} collisions per particle)",
+                if s.method == Method::Md { "MD" } else { "DSMC" },
+                s.particles,
+                s.collisions_per_particle
+            );
         }
         match run::run(s, &Control::default()) {
             Ok(o) => results.push(report::result(s, &o, &[])),
@@ -160,7 +190,12 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
         None => println!("{md_text}"),
         Some(p) => {
             let json_path = p.with_extension("json");
-            let ok = std::fs::write(p, &md_text).and_then(|_| std::fs::write(&json_path, serde_json::to_string_pretty(&both).unwrap_or_default()));
+            let ok = std::fs::write(p, &md_text).and_then(|_| {
+                std::fs::write(
+                    &json_path,
+                    serde_json::to_string_pretty(&both).unwrap_or_default(),
+                )
+            });
             if let Err(e) = ok {
                 eprintln!("dsmc compare: cannot write {}: {e}", p.display());
                 return 1;

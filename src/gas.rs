@@ -20,7 +20,13 @@ impl Gas {
             let len = if on { n } else { 0 };
             [vec![0.0; len], vec![0.0; len], vec![0.0; len]]
         };
-        Gas { v: arr(true), s: arr(spin), x: arr(track), p: arr(track), t: vec![0.0; if track { n } else { 0 }] }
+        Gas {
+            v: arr(true),
+            s: arr(spin),
+            x: arr(track),
+            p: arr(track),
+            t: vec![0.0; if track { n } else { 0 }],
+        }
     }
     pub fn len(&self) -> usize {
         self.v[0].len()

@@ -2,7 +2,7 @@
 //! success, 2 on bad input (nothing written), 1 on a failure while running.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use dsmc::scene::{Method, Mode, Scene, SceneError, SceneFile, ThermostatSpec, DEFAULT_SCENE};
+use dsmc::scene::{DEFAULT_SCENE, Method, Mode, Scene, SceneError, SceneFile, ThermostatSpec};
 use dsmc::{cli, run};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -10,7 +10,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
-#[command(name = "dsmc", version, about = "DSMC of granular gases of inelastic rough spheres: the Boltzmann-equation answer with error bars, theory beside it, and an MD cross-check")]
+#[command(
+    name = "dsmc",
+    version,
+    about = "DSMC of granular gases of inelastic rough spheres: the Boltzmann-equation answer with error bars, theory beside it, and an MD cross-check"
+)]
 #[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
@@ -169,8 +173,24 @@ fn theory(t: &TheoryArgs) -> u8 {
             eprintln!("dsmc: --grid = {g}: allowed range [1, 1000]");
             return 2;
         }
-        let eps: Vec<f64> = (0..g).map(|i| if g == 1 { 0.9 } else { i as f64 / (g - 1) as f64 }).collect();
-        let beta: Vec<f64> = (0..g).map(|i| if g == 1 { 0.9 } else { -1.0 + 2.0 * i as f64 / (g - 1) as f64 }).collect();
+        let eps: Vec<f64> = (0..g)
+            .map(|i| {
+                if g == 1 {
+                    0.9
+                } else {
+                    i as f64 / (g - 1) as f64
+                }
+            })
+            .collect();
+        let beta: Vec<f64> = (0..g)
+            .map(|i| {
+                if g == 1 {
+                    0.9
+                } else {
+                    -1.0 + 2.0 * i as f64 / (g - 1) as f64
+                }
+            })
+            .collect();
         let start = std::time::Instant::now();
         let points = dsmc::theory::grid(mode, &eps, &beta, t.q);
         let out = serde_json::json!({ "mode": mode.name(), "q": t.q, "points": points, "wall_s": start.elapsed().as_secs_f64() });
@@ -182,7 +202,10 @@ fn theory(t: &TheoryArgs) -> u8 {
         ("--q", t.q, t.q > 0.0 && t.q <= 2.0 / 3.0 + 1e-12),
     ] {
         if !ok {
-            eprintln!("dsmc: flag {name} = {x}: outside the allowed range ({})", if name == "--q" { "(0, 2/3]" } else { "[-1, 1]" });
+            eprintln!(
+                "dsmc: flag {name} = {x}: outside the allowed range ({})",
+                if name == "--q" { "(0, 2/3]" } else { "[-1, 1]" }
+            );
             return 2;
         }
     }
@@ -267,7 +290,10 @@ fn merge(a: &RunArgs, f: &mut SceneFile) -> Result<BTreeMap<String, String>, Sce
     }
     if a.chi.is_some() || a.temperature.is_some() {
         // a flag replaces the scene's choice of chi or temperature
-        let t = ThermostatSpec { chi: a.chi, temperature: a.temperature };
+        let t = ThermostatSpec {
+            chi: a.chi,
+            temperature: a.temperature,
+        };
         if a.chi.is_some() {
             note("thermostat.chi", "--chi");
         }
@@ -294,7 +320,10 @@ fn scene_flags(a: &RunArgs) -> Vec<&'static str> {
     f(a.beta.is_some(), "--beta");
     f(a.q.is_some(), "--q");
     f(a.particles.is_some(), "--particles");
-    f(a.collisions_per_particle.is_some(), "--collisions-per-particle");
+    f(
+        a.collisions_per_particle.is_some(),
+        "--collisions-per-particle",
+    );
     f(a.transient.is_some(), "--transient");
     f(a.replicas.is_some(), "--replicas");
     f(a.seed.is_some(), "--seed");
@@ -310,13 +339,18 @@ fn scene_flags(a: &RunArgs) -> Vec<&'static str> {
 /// The run's options from the flags, checked.
 fn options(a: &RunArgs) -> Result<run::RunOptions, String> {
     if !(a.checkpoint_every_s.is_finite() && a.checkpoint_every_s >= 0.0) {
-        return Err(format!("flag --checkpoint-every-s = {}: allowed range [0, inf)", a.checkpoint_every_s));
+        return Err(format!(
+            "flag --checkpoint-every-s = {}: allowed range [0, inf)",
+            a.checkpoint_every_s
+        ));
     }
     let target = match a.target_stderr {
         None => None,
         Some(x) => {
             if !(x.is_finite() && x > 0.0 && x < 1.0) {
-                return Err(format!("flag --target-stderr = {x}: a relative standard error in (0, 1)"));
+                return Err(format!(
+                    "flag --target-stderr = {x}: a relative standard error in (0, 1)"
+                ));
             }
             if !run::TARGET_OBSERVABLES.contains(&a.target_observable.as_str()) {
                 return Err(format!(
@@ -325,14 +359,23 @@ fn options(a: &RunArgs) -> Result<run::RunOptions, String> {
                     run::TARGET_OBSERVABLES.join(", ")
                 ));
             }
-            Some(run::Target { observable: a.target_observable.clone(), rel_stderr: x })
+            Some(run::Target {
+                observable: a.target_observable.clone(),
+                rel_stderr: x,
+            })
         }
     };
     if let Some(w) = a.max_wall_s
-        && !(w.is_finite() && w > 0.0) {
-            return Err(format!("flag --max-wall-s = {w}: allowed range (0, inf)"));
-        }
-    Ok(run::RunOptions { checkpoint: a.checkpoint.clone(), checkpoint_every_s: a.checkpoint_every_s, target, max_wall_s: a.max_wall_s })
+        && !(w.is_finite() && w > 0.0)
+    {
+        return Err(format!("flag --max-wall-s = {w}: allowed range (0, inf)"));
+    }
+    Ok(run::RunOptions {
+        checkpoint: a.checkpoint.clone(),
+        checkpoint_every_s: a.checkpoint_every_s,
+        target,
+        max_wall_s: a.max_wall_s,
+    })
 }
 
 fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
@@ -348,7 +391,10 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
         Some(path) => {
             let given = scene_flags(a);
             if !given.is_empty() {
-                eprintln!("dsmc: bad input: flag {} with --resume: the scene comes from the checkpoint", given.join(", "));
+                eprintln!(
+                    "dsmc: bad input: flag {} with --resume: the scene comes from the checkpoint",
+                    given.join(", ")
+                );
                 return 2;
             }
             match run::read_checkpoint(path) {
@@ -364,7 +410,10 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
                 Some(p) => match std::fs::read_to_string(p) {
                     Ok(t) => t,
                     Err(e) => {
-                        eprintln!("dsmc: cannot read scene file {} (flag --config): {e}", p.display());
+                        eprintln!(
+                            "dsmc: cannot read scene file {} (flag --config): {e}",
+                            p.display()
+                        );
                         return 2;
                     }
                 },
@@ -390,14 +439,19 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
     };
     if opts.target.is_some() {
         for c in scene.adjust_for_target() {
-            scene.warnings.push(format!("settings adjusted for --target-stderr: {c}"));
+            scene
+                .warnings
+                .push(format!("settings adjusted for --target-stderr: {c}"));
         }
     }
     if let Some(reps) = &resume
-        && (reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles))) {
-            eprintln!("dsmc: bad input: flag --resume: the checkpoint's replicas do not match its scene");
-            return 2;
-        }
+        && (reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles)))
+    {
+        eprintln!(
+            "dsmc: bad input: flag --resume: the checkpoint's replicas do not match its scene"
+        );
+        return 2;
+    }
     let sink = match cli::OutputSink::open(a.out.as_deref()) {
         Ok(s) => s,
         Err(e) => {
@@ -429,12 +483,11 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
         }
     };
     let result = dsmc::report::result(&scene, &outcome, argv);
-    if !quiet
-        && let Some(w) = result["warnings"].as_array() {
-            for w in w {
-                eprintln!("dsmc: warning: {}", w.as_str().unwrap_or_default());
-            }
+    if !quiet && let Some(w) = result["warnings"].as_array() {
+        for w in w {
+            eprintln!("dsmc: warning: {}", w.as_str().unwrap_or_default());
         }
+    }
     let complete = result["complete"].as_bool().unwrap_or(false);
     if let Err(e) = sink.write(&result) {
         eprintln!("dsmc: failed to write the result: {e}");

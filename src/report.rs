@@ -6,7 +6,7 @@ use crate::observe::{Batch, ReplicaRecord};
 use crate::run::Outcome;
 use crate::scene::{Method, Mode, Observable, Scene};
 use crate::theory::{self, Coefficients, TheoryMode};
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value, json};
 
 /// The crate version, recorded in every result.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -17,9 +17,11 @@ fn est(e: Estimate) -> Value {
 
 fn put(m: &mut Map<String, Value>, key: &str, e: Option<Estimate>) {
     if let Some(e) = e
-        && e.mean.is_finite() && e.stderr.is_finite() {
-            m.insert(key.into(), est(e));
-        }
+        && e.mean.is_finite()
+        && e.stderr.is_finite()
+    {
+        m.insert(key.into(), est(e));
+    }
 }
 
 /// Finite numbers only: JSON has no NaN, and a result never carries one.
@@ -41,7 +43,10 @@ pub fn measured(scene: &Scene, recs: &[ReplicaRecord]) -> Measured {
     let a20 = e(&|b| Some(b.a20));
     put(&mut m, "a20", a20);
     put(&mut m, "zeta_star", e(&|b| Some(b.zeta_star)));
-    let t = (scene.mode == Mode::Thermostat).then(|| e(&|b| Some(b.t))).flatten().map(|x| x.scaled(scene.temperature0));
+    let t = (scene.mode == Mode::Thermostat)
+        .then(|| e(&|b| Some(b.t)))
+        .flatten()
+        .map(|x| x.scaled(scene.temperature0));
     put(&mut m, "T", t);
     let (r, a02, a11, bbar) = (e(&|b| b.r), e(&|b| b.a02), e(&|b| b.a11), e(&|b| b.bbar));
     if scene.wants(Observable::Spin) {
@@ -50,7 +55,15 @@ pub fn measured(scene: &Scene, recs: &[ReplicaRecord]) -> Measured {
             // R = r T; the error of the product is dominated by that of T.
             let rel = (t.rel().powi(2) + r.rel().powi(2)).sqrt();
             let mean = t.mean * r.mean;
-            put(&mut m, "R", Some(Estimate { mean, stderr: rel * mean.abs(), samples: t.samples }));
+            put(
+                &mut m,
+                "R",
+                Some(Estimate {
+                    mean,
+                    stderr: rel * mean.abs(),
+                    samples: t.samples,
+                }),
+            );
         }
     }
     if scene.wants(Observable::SpinCumulants) {
@@ -72,19 +85,30 @@ pub fn measured(scene: &Scene, recs: &[ReplicaRecord]) -> Measured {
         a11: a11.map_or(0.0, |x| x.mean),
         bbar: bbar.map_or(0.0, |x| x.mean),
     });
-    Measured { map: m, coefficients, d_over_de: d, t }
+    Measured {
+        map: m,
+        coefficients,
+        d_over_de: d,
+        t,
+    }
 }
 
 fn drift_json(d: Option<Drift>) -> Value {
     match d {
-        Some(d) => json!({ "difference": d.difference, "stderr": d.stderr, "significant": d.significant }),
+        Some(d) => {
+            json!({ "difference": d.difference, "stderr": d.stderr, "significant": d.significant })
+        }
         None => Value::Null,
     }
 }
 
 /// The state check of the window: HCS scaling state (drift of `r` and `a20`), thermostat
 /// steady state (drift of `T` and `r`).
-fn state_check(scene: &Scene, recs: &[ReplicaRecord], warnings: &mut Vec<String>) -> (String, Value) {
+fn state_check(
+    scene: &Scene,
+    recs: &[ReplicaRecord],
+    warnings: &mut Vec<String>,
+) -> (String, Value) {
     let mut m = Map::new();
     let mut significant = false;
     let mut add = |name: &str, d: Option<Drift>| {
@@ -108,7 +132,11 @@ fn state_check(scene: &Scene, recs: &[ReplicaRecord], warnings: &mut Vec<String>
     }
     let batches = recs.iter().map(|r| r.batches.len()).min().unwrap_or(0);
     let reached = !significant && batches >= 4;
-    let key = if scene.mode == Mode::Hcs { "scaling_state" } else { "steady_state" };
+    let key = if scene.mode == Mode::Hcs {
+        "scaling_state"
+    } else {
+        "steady_state"
+    };
     if !reached {
         warnings.push(format!(
             "the {} was not reached (or not shown: {} batches per replica): the window drifts; lengthen the transient",
@@ -138,9 +166,18 @@ fn series(scene: &Scene, recs: &[ReplicaRecord]) -> Value {
     };
     add("tau", col(&|p| Some(p.tau)));
     add("collisions_per_particle", col(&|p| Some(p.collisions_pp)));
-    add("log10_T", col(&|p| Some(p.log10_t + scene.temperature0.log10())));
-    add("T", col(&|p| Some(10f64.powf(p.log10_t) * scene.temperature0)));
-    add("log10_R", col(&|p| p.log10_r_temp.map(|x| x + scene.temperature0.log10())));
+    add(
+        "log10_T",
+        col(&|p| Some(p.log10_t + scene.temperature0.log10())),
+    );
+    add(
+        "T",
+        col(&|p| Some(10f64.powf(p.log10_t) * scene.temperature0)),
+    );
+    add(
+        "log10_R",
+        col(&|p| p.log10_r_temp.map(|x| x + scene.temperature0.log10())),
+    );
     add("r", col(&|p| p.r));
     add("a20", col(&|p| Some(p.a20)));
     add("a02", col(&|p| p.a02));
@@ -148,8 +185,14 @@ fn series(scene: &Scene, recs: &[ReplicaRecord]) -> Value {
     add("bbar", col(&|p| p.bbar));
     let lag = estimate::mean_msd_lag(recs);
     if !lag.is_empty() {
-        m.insert("msd_tau".into(), lag.iter().map(|x| finite_or_null(x.0)).collect());
-        m.insert("msd".into(), lag.iter().map(|x| finite_or_null(x.1)).collect());
+        m.insert(
+            "msd_tau".into(),
+            lag.iter().map(|x| finite_or_null(x.0)).collect(),
+        );
+        m.insert(
+            "msd".into(),
+            lag.iter().map(|x| finite_or_null(x.1)).collect(),
+        );
     }
     Value::Object(m)
 }
@@ -202,7 +245,9 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     let mut warnings = scene.warnings.clone();
     let meas = measured(scene, recs);
     let mut theory = theory_block(scene, meas.coefficients.as_ref());
-    if let (Some(noise), Some(c), Value::Object(th)) = (&out.noise, meas.coefficients.as_ref(), &mut theory) {
+    if let (Some(noise), Some(c), Value::Object(th)) =
+        (&out.noise, meas.coefficients.as_ref(), &mut theory)
+    {
         // Energy balance with the measured coefficients (eq:psi_tr), beside the measured T.
         if let Ok(zs) = theory::closed::zeta_star(scene.eps, scene.beta, scene.q, c)
             && let Ok(t) = theory::closed::steady_temperature_white_noise(
@@ -212,9 +257,10 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
                 scene.density,
                 scene.g2,
                 zs,
-            ) {
-                th.insert("T_energy_balance".into(), json!(t));
-            }
+            )
+        {
+            th.insert("T_energy_balance".into(), json!(t));
+        }
     }
     let (state_key, state) = state_check(scene, recs, &mut warnings);
     let c: Vec<_> = recs.iter().map(|r| r.counters).collect();
@@ -225,23 +271,33 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     if violations > 0 {
         warnings.push(format!("the NTC majorant was exceeded {violations} times"));
     }
-    let incomplete: Vec<String> = recs.iter().filter_map(|r| r.incomplete.clone()).chain(out.failure.clone()).collect();
+    let incomplete: Vec<String> = recs
+        .iter()
+        .filter_map(|r| r.incomplete.clone())
+        .chain(out.failure.clone())
+        .collect();
     for (name, e) in [("D_over_DE", meas.d_over_de), ("T", meas.t)] {
         if let Some(e) = e
-            && e.samples < 8 {
-                warnings.push(format!("{name}: only {} batch values behind the error bar; it is rough", e.samples));
-            }
+            && e.samples < 8
+        {
+            warnings.push(format!(
+                "{name}: only {} batch values behind the error bar; it is rough",
+                e.samples
+            ));
+        }
     }
     if out.wall_limited {
         warnings.push("stopped by --max-wall-s: the window is shorter than asked for".into());
     }
     if let Some(t) = &out.target
-        && !t.reached {
-            warnings.push(format!("target not reached: {}", t.reason));
-        }
+        && !t.reached
+    {
+        warnings.push(format!("target not reached: {}", t.reason));
+    }
     let lag1 = estimate::lag1_correlation(recs, |b| Some(b.a20));
     if lag1.is_some_and(|x| x > 0.3) {
-        warnings.push("batch means of a20 are correlated (lag-1 > 0.3): lengthen the batches".into());
+        warnings
+            .push("batch means of a20 are correlated (lag-1 > 0.3): lengthen the batches".into());
     }
     let mut params = serde_json::to_value(scene).unwrap_or(Value::Null);
     if let (Value::Object(p), Some(n)) = (&mut params, &out.noise) {
@@ -255,9 +311,16 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
             json!("the mean kick is removed every step, so the total momentum stays zero"),
         );
     }
-    let target = out.target.as_ref().map(|t| serde_json::to_value(t).unwrap_or(Value::Null));
+    let target = out
+        .target
+        .as_ref()
+        .map(|t| serde_json::to_value(t).unwrap_or(Value::Null));
     let md = md_block(out, &mut warnings);
-    let per_particle_step = if steps > 0 { 2.0 * collisions as f64 / (scene.particles as f64 * steps as f64) } else { 0.0 };
+    let per_particle_step = if steps > 0 {
+        2.0 * collisions as f64 / (scene.particles as f64 * steps as f64)
+    } else {
+        0.0
+    };
     let windows: Vec<f64> = c.iter().map(|c| c.window_collisions_pp).collect();
     json!({
         "schema": "dsmc-result/1",

@@ -1,14 +1,14 @@
 //! From a resolved scene to the replica records: builds the propagator's configuration in
 //! internal units, runs the replicas on the requested number of threads, and times the run.
 
+use crate::dsmc::Replica;
 use crate::dsmc::{Control, Drive, DsmcConfig};
 use crate::md::{self, MdConfig};
 use crate::observe::ReplicaRecord;
-use crate::scene::{Effects, Method, Mode, Scene};
-use crate::theory::{self, Coefficients};
-use crate::dsmc::Replica;
 use crate::observe::estimate;
 use crate::scene::SceneFile;
+use crate::scene::{Effects, Method, Mode, Scene};
+use crate::theory::{self, Coefficients};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::Instant;
@@ -25,7 +25,16 @@ pub struct NoiseSetting {
 }
 
 /// Quantities a run can be asked to reach a relative standard error in.
-pub const TARGET_OBSERVABLES: [&str; 8] = ["D_over_DE", "r", "a20", "a02", "a11", "bbar", "zeta_star", "T"];
+pub const TARGET_OBSERVABLES: [&str; 8] = [
+    "D_over_DE",
+    "r",
+    "a20",
+    "a02",
+    "a11",
+    "bbar",
+    "zeta_star",
+    "T",
+];
 
 /// Run until a relative standard error is reached (accuracy on demand).
 #[derive(Clone, Debug, PartialEq)]
@@ -102,7 +111,8 @@ impl Units {
     pub fn of(scene: &Scene) -> Units {
         Units {
             velocity: (scene.temperature0 / scene.mass).sqrt(),
-            length: 1.0 / (scene.density * scene.g2 * std::f64::consts::PI * scene.sigma * scene.sigma),
+            length: 1.0
+                / (scene.density * scene.g2 * std::f64::consts::PI * scene.sigma * scene.sigma),
         }
     }
     /// `chi^2` in internal units (`[chi^2] = velocity^2 / time`, time = length / velocity).
@@ -113,9 +123,15 @@ impl Units {
 
 /// The noise strength of a thermostat scene, in scene units.
 pub fn noise_setting(scene: &Scene) -> Result<Option<NoiseSetting>, RunFailure> {
-    let Some(t) = &scene.thermostat else { return Ok(None) };
+    let Some(t) = &scene.thermostat else {
+        return Ok(None);
+    };
     if let Some(chi) = t.chi {
-        return Ok(Some(NoiseSetting { chi, target_temperature: None, source: "given" }));
+        return Ok(Some(NoiseSetting {
+            chi,
+            target_temperature: None,
+            source: "given",
+        }));
     }
     let temp = t.temperature.unwrap_or(scene.temperature0);
     let mut c = Coefficients::default();
@@ -151,11 +167,19 @@ pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
     let eff = scene.effects();
     let units = Units::of(scene);
     let drive = match (scene.mode, noise) {
-        (Mode::Thermostat, Some(n)) => Drive::WhiteNoise { chi2: units.chi2_internal(n.chi) },
+        (Mode::Thermostat, Some(n)) => Drive::WhiteNoise {
+            chi2: units.chi2_internal(n.chi),
+        },
         _ => Drive::Cooling,
     };
-    let steps = ((scene.transient + scene.collisions_per_particle) / scene.dtau).ceil().max(1.0);
-    let series_every = if scene.series_points == 0 { usize::MAX } else { (steps as usize / scene.series_points).max(1) };
+    let steps = ((scene.transient + scene.collisions_per_particle) / scene.dtau)
+        .ceil()
+        .max(1.0);
+    let series_every = if scene.series_points == 0 {
+        usize::MAX
+    } else {
+        (steps as usize / scene.series_points).max(1)
+    };
     DsmcConfig {
         material: scene.material(),
         particles: scene.particles,
@@ -178,7 +202,9 @@ pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
 
 /// The MD configuration of a scene.
 pub fn md_config(scene: &Scene) -> MdConfig {
-    let steps = ((scene.transient + scene.collisions_per_particle) / 0.2).ceil().max(1.0);
+    let steps = ((scene.transient + scene.collisions_per_particle) / 0.2)
+        .ceil()
+        .max(1.0);
     MdConfig {
         material: scene.material(),
         particles: scene.particles,
@@ -196,19 +222,30 @@ pub fn md_config(scene: &Scene) -> MdConfig {
     }
 }
 
-fn in_pool<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<(T, usize), RunFailure> {
+fn in_pool<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> T + Send,
+) -> Result<(T, usize), RunFailure> {
     let mut b = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         b = b.num_threads(t);
     }
-    let pool = b.build().map_err(|e| RunFailure::Runtime(format!("cannot start the thread pool: {e}")))?;
+    let pool = b
+        .build()
+        .map_err(|e| RunFailure::Runtime(format!("cannot start the thread pool: {e}")))?;
     let n = pool.current_num_threads();
     Ok((pool.install(f), n))
 }
 
 /// Runs a scene: the replicas (DSMC) or independent runs (MD).
 pub fn run(scene: &Scene, ctl: &Control) -> Result<Outcome, RunFailure> {
-    run_with(scene, &SceneFile::default(), ctl, &RunOptions::default(), None)
+    run_with(
+        scene,
+        &SceneFile::default(),
+        ctl,
+        &RunOptions::default(),
+        None,
+    )
 }
 
 /// The batch values of `observable` (a name of [`TARGET_OBSERVABLES`]).
@@ -244,7 +281,8 @@ fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(
         scene_file: serde_json::to_string(file).map_err(|e| e.to_string())?,
         replicas: reps.to_vec(),
     };
-    let bytes = postcard::to_stdvec(&ck).map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
+    let bytes =
+        postcard::to_stdvec(&ck).map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
     let tmp = path.with_extension("ckpt.tmp");
     std::fs::write(&tmp, &bytes)
         .and_then(|_| std::fs::rename(&tmp, path))
@@ -253,7 +291,8 @@ fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(
 
 /// Reads a checkpoint: the scene file it was made from and the replica states.
 pub fn read_checkpoint(path: &Path) -> Result<(SceneFile, Vec<Replica>), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read checkpoint {}: {e}", path.display()))?;
+    let bytes = std::fs::read(path)
+        .map_err(|e| format!("cannot read checkpoint {}: {e}", path.display()))?;
     let ck: Checkpoint = postcard::from_bytes(&bytes)
         .map_err(|e| format!("{} is not a dsmc checkpoint ({e})", path.display()))?;
     if ck.magic != CHECKPOINT_MAGIC {
@@ -286,12 +325,16 @@ pub fn run_with(
     if scene.method == Method::Md {
         if opts.checkpoint.is_some() || resume.is_some() || opts.target.is_some() {
             return Err(RunFailure::BadInput(
-                "--checkpoint, --resume and --target-stderr work with the DSMC (method dsmc) only".into(),
+                "--checkpoint, --resume and --target-stderr work with the DSMC (method dsmc) only"
+                    .into(),
             ));
         }
         let cfg = md_config(scene);
-        cfg.validate().map_err(|e| RunFailure::BadInput(e.to_string()))?;
-        let (r, threads) = in_pool(scene.threads, || md::run_md_runs_with_extras(&cfg, scene.replicas, ctl))?;
+        cfg.validate()
+            .map_err(|e| RunFailure::BadInput(e.to_string()))?;
+        let (r, threads) = in_pool(scene.threads, || {
+            md::run_md_runs_with_extras(&cfg, scene.replicas, ctl)
+        })?;
         let (records, extras, failure) = match r {
             Ok(r) => {
                 let (recs, ex) = r.into_iter().unzip();
@@ -318,18 +361,23 @@ pub fn run_with(
         cfg.window = f64::INFINITY;
     }
     let bytes = crate::gas::Gas::new(1, cfg.spin, cfg.track).bytes() as f64
-        * if scene.particles > cfg.block_size * 3 / 2 { 2.0 } else { 1.0 };
+        * if scene.particles > cfg.block_size * 3 / 2 {
+            2.0
+        } else {
+            1.0
+        };
     let need = bytes * scene.particles as f64 * scene.replicas as f64;
     if let Some(avail) = available_memory()
-        && need > 0.9 * avail {
-            return Err(RunFailure::BadInput(format!(
-                "particles = {} x replicas = {} needs {:.1} GB of particle data ({bytes} bytes per particle), more than the {:.1} GB available",
-                scene.particles,
-                scene.replicas,
-                need / 1e9,
-                avail / 1e9
-            )));
-        }
+        && need > 0.9 * avail
+    {
+        return Err(RunFailure::BadInput(format!(
+            "particles = {} x replicas = {} needs {:.1} GB of particle data ({bytes} bytes per particle), more than the {:.1} GB available",
+            scene.particles,
+            scene.replicas,
+            need / 1e9,
+            avail / 1e9
+        )));
+    }
     let ((reps, target, failure, wall_limited), threads) = in_pool(scene.threads, || {
         drive(&cfg, scene, file, ctl, opts, resume, start)
     })?;
@@ -338,7 +386,11 @@ pub fn run_with(
         .map(|r| {
             let stopped = !r.done;
             let mut rec = r.finish();
-            if stopped && rec.incomplete.is_none() && !wall_limited && target.as_ref().is_none_or(|t| !t.reached) {
+            if stopped
+                && rec.incomplete.is_none()
+                && !wall_limited
+                && target.as_ref().is_none_or(|t| !t.reached)
+            {
                 rec.incomplete = Some("interrupted".into());
             }
             rec
@@ -374,7 +426,10 @@ fn drive(
     use rayon::prelude::*;
     let mut reps: Vec<Replica> = match resume {
         Some(r) => r,
-        None => (0..scene.replicas as u64).into_par_iter().map(|k| Replica::new(cfg, k)).collect(),
+        None => (0..scene.replicas as u64)
+            .into_par_iter()
+            .map(|k| Replica::new(cfg, k))
+            .collect(),
     };
     let mut last_ck = Instant::now();
     let mut failure = None;
@@ -391,7 +446,14 @@ fn drive(
         let mut target_met = false;
         if let Some(t) = &opts.target {
             let recs: Vec<&ReplicaRecord> = reps.iter().map(Replica::record).collect();
-            let vals: Vec<f64> = recs.iter().flat_map(|r| r.batches.iter().filter_map(|b| batch_value(&t.observable, b))).collect();
+            let vals: Vec<f64> = recs
+                .iter()
+                .flat_map(|r| {
+                    r.batches
+                        .iter()
+                        .filter_map(|b| batch_value(&t.observable, b))
+                })
+                .collect();
             let e = estimate::Estimate::of(&vals);
             // at least 10 batch values, so that the error bar itself is meaningful
             let rel = e.filter(|e| e.samples >= 10).map(|e| e.rel());
@@ -406,7 +468,10 @@ fn drive(
                     reason: if target_met {
                         "target reached".into()
                     } else if over_wall {
-                        format!("stopped by --max-wall-s {} before the target", opts.max_wall_s.unwrap_or(0.0))
+                        format!(
+                            "stopped by --max-wall-s {} before the target",
+                            opts.max_wall_s.unwrap_or(0.0)
+                        )
                     } else if stopped {
                         "interrupted before the target".into()
                     } else {
@@ -419,13 +484,14 @@ fn drive(
         }
         let finished = all_done || stopped || over_wall || target_met;
         if let Some(path) = &opts.checkpoint
-            && (finished || last_ck.elapsed().as_secs_f64() >= opts.checkpoint_every_s) {
-                if let Err(e) = write_checkpoint(path, file, &reps) {
-                    failure = Some(e);
-                    break;
-                }
-                last_ck = Instant::now();
+            && (finished || last_ck.elapsed().as_secs_f64() >= opts.checkpoint_every_s)
+        {
+            if let Err(e) = write_checkpoint(path, file, &reps) {
+                failure = Some(e);
+                break;
             }
+            last_ck = Instant::now();
+        }
         if finished {
             wall_limited = over_wall && !target_met && !all_done;
             if target_met || wall_limited {

@@ -52,10 +52,18 @@ pub enum Observable {
 }
 
 impl Observable {
-    pub const ALL: [Observable; 5] =
-        [Observable::Spin, Observable::SpinCumulants, Observable::Bbar, Observable::Diffusion, Observable::Series];
+    pub const ALL: [Observable; 5] = [
+        Observable::Spin,
+        Observable::SpinCumulants,
+        Observable::Bbar,
+        Observable::Diffusion,
+        Observable::Series,
+    ];
     pub fn needs_spin(self) -> bool {
-        matches!(self, Observable::Spin | Observable::SpinCumulants | Observable::Bbar)
+        matches!(
+            self,
+            Observable::Spin | Observable::SpinCumulants | Observable::Bbar
+        )
     }
     pub fn name(self) -> &'static str {
         match self {
@@ -156,7 +164,11 @@ impl std::fmt::Display for SceneError {
 impl std::error::Error for SceneError {}
 
 fn bad(field: &str, value: impl std::fmt::Display, allowed: &str) -> SceneError {
-    SceneError { field: field.to_string(), value: value.to_string(), allowed: allowed.to_string() }
+    SceneError {
+        field: field.to_string(),
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
 }
 
 impl SceneFile {
@@ -170,7 +182,11 @@ impl SceneFile {
             // serde names an unknown field in its message; a path "." means the top level
             let field = if let Some(rest) = msg.strip_prefix("unknown field `") {
                 let name = rest.split('`').next().unwrap_or("?");
-                if path == "." { name.to_string() } else { format!("{path}.{name}") }
+                if path == "." {
+                    name.to_string()
+                } else {
+                    format!("{path}.{name}")
+                }
             } else {
                 path
             };
@@ -254,7 +270,13 @@ impl Effects {
     }
 }
 
-fn check_range(field: &str, flags: &BTreeMap<String, String>, x: f64, ok: bool, allowed: &str) -> Result<(), SceneError> {
+fn check_range(
+    field: &str,
+    flags: &BTreeMap<String, String>,
+    x: f64,
+    ok: bool,
+    allowed: &str,
+) -> Result<(), SceneError> {
     if !x.is_finite() || !ok {
         return Err(bad(&origin(field, flags), x, allowed));
     }
@@ -267,16 +289,38 @@ impl Scene {
     pub fn resolve(f: &SceneFile, flags: &BTreeMap<String, String>) -> Result<Scene, SceneError> {
         let o = |k: &str| origin(k, flags);
         if f.sweep.is_some() {
-            return Err(bad("scene field `sweep`", "(present)", "a sweep runs with `dsmc sweep --config FILE`, not as one run"));
+            return Err(bad(
+                "scene field `sweep`",
+                "(present)",
+                "a sweep runs with `dsmc sweep --config FILE`, not as one run",
+            ));
         }
         let mode = f.mode.unwrap_or(Mode::Hcs);
         let method = f.method.unwrap_or(Method::Dsmc);
         let eps = f.eps.unwrap_or(0.9);
         let beta = f.beta.unwrap_or(0.9);
         let q = f.q.unwrap_or(0.4);
-        check_range("eps", flags, eps, (-1.0..=1.0).contains(&eps), "allowed range [-1, 1]")?;
-        check_range("beta", flags, beta, (-1.0..=1.0).contains(&beta), "allowed range [-1, 1]")?;
-        check_range("q", flags, q, q > 0.0 && q <= 2.0 / 3.0 + 1e-12, "allowed range (0, 2/3]")?;
+        check_range(
+            "eps",
+            flags,
+            eps,
+            (-1.0..=1.0).contains(&eps),
+            "allowed range [-1, 1]",
+        )?;
+        check_range(
+            "beta",
+            flags,
+            beta,
+            (-1.0..=1.0).contains(&beta),
+            "allowed range [-1, 1]",
+        )?;
+        check_range(
+            "q",
+            flags,
+            q,
+            q > 0.0 && q <= 2.0 / 3.0 + 1e-12,
+            "allowed range (0, 2/3]",
+        )?;
         let mut warnings = Vec::new();
         if eps < 0.0 {
             warnings.push(format!(
@@ -299,16 +343,23 @@ impl Scene {
             "allowed range (0, 1e9]",
         )?;
         let transient = f.transient.unwrap_or(30.0);
-        check_range("transient", flags, transient, (0.0..=1e9).contains(&transient), "allowed range [0, 1e9]")?;
+        check_range(
+            "transient",
+            flags,
+            transient,
+            (0.0..=1e9).contains(&transient),
+            "allowed range [0, 1e9]",
+        )?;
         let replicas = f.replicas.unwrap_or(2);
         if !(1..=100_000).contains(&replicas) {
             return Err(bad(&o("replicas"), replicas, "allowed range [1, 100000]"));
         }
         let threads = f.threads;
         if let Some(t) = threads
-            && !(1..=1024).contains(&t) {
-                return Err(bad(&o("threads"), t, "allowed range [1, 1024]"));
-            }
+            && !(1..=1024).contains(&t)
+        {
+            return Err(bad(&o("threads"), t, "allowed range [1, 1024]"));
+        }
         // The HCS step only sets how long cache blocks live (the collisions inside are exact in
         // continuous time); under white noise it is also the splitting step of the kicks, whose
         // O(dtau^2) error in T and r is below the statistical error from dtau = 0.25 on
@@ -317,13 +368,25 @@ impl Scene {
             Mode::Hcs => 1.0,
             Mode::Thermostat => 0.25,
         });
-        check_range("dtau", flags, dtau, dtau > 0.0 && dtau <= 100.0, "allowed range (0, 100] collisions per particle per step")?;
+        check_range(
+            "dtau",
+            flags,
+            dtau,
+            dtau > 0.0 && dtau <= 100.0,
+            "allowed range (0, 100] collisions per particle per step",
+        )?;
         let block_size = f.block_size.unwrap_or(4096);
         if !(2..=1 << 30).contains(&block_size) {
             return Err(bad(&o("block_size"), block_size, "allowed range [2, 2^30]"));
         }
         let batch = f.batch.unwrap_or(10.0);
-        check_range("batch", flags, batch, batch <= 1e6, "allowed range [dtau, 1e6] collisions per particle")?;
+        check_range(
+            "batch",
+            flags,
+            batch,
+            batch <= 1e6,
+            "allowed range [dtau, 1e6] collisions per particle",
+        )?;
         if batch < dtau {
             return Err(bad(
                 &format!("{} and {}", o("batch"), o("dtau")),
@@ -339,38 +402,86 @@ impl Scene {
             ));
         }
         let r0 = f.r0.unwrap_or(1.0);
-        check_range("r0", flags, r0, (0.0..=1e12).contains(&r0), "allowed range [0, 1e12]")?;
+        check_range(
+            "r0",
+            flags,
+            r0,
+            (0.0..=1e12).contains(&r0),
+            "allowed range [0, 1e12]",
+        )?;
         let temperature0 = f.temperature0.unwrap_or(1.0);
-        check_range("temperature0", flags, temperature0, temperature0 > 0.0 && temperature0 < 1e300, "allowed range (0, 1e300)")?;
+        check_range(
+            "temperature0",
+            flags,
+            temperature0,
+            temperature0 > 0.0 && temperature0 < 1e300,
+            "allowed range (0, 1e300)",
+        )?;
         let mass = f.mass.unwrap_or(1.0);
-        check_range("mass", flags, mass, mass > 0.0 && mass < 1e300, "allowed range (0, 1e300)")?;
+        check_range(
+            "mass",
+            flags,
+            mass,
+            mass > 0.0 && mass < 1e300,
+            "allowed range (0, 1e300)",
+        )?;
         // Defaults of the paper's MD: sigma = 2, m = 1, 8000 spheres in a box of 132.
         let sigma = f.sigma.unwrap_or(2.0);
-        check_range("sigma", flags, sigma, sigma > 0.0 && sigma < 1e100, "allowed range (0, 1e100)")?;
+        check_range(
+            "sigma",
+            flags,
+            sigma,
+            sigma > 0.0 && sigma < 1e100,
+            "allowed range (0, 1e100)",
+        )?;
         let md = match (method, &f.md) {
             (Method::Md, Some(m)) => {
-                check_range("md.box_len", flags, m.box_len, m.box_len >= 2.0 * sigma, "at least two diameters")?;
+                check_range(
+                    "md.box_len",
+                    flags,
+                    m.box_len,
+                    m.box_len >= 2.0 * sigma,
+                    "at least two diameters",
+                )?;
                 Some(m.clone())
             }
             (Method::Md, None) => Some(MdSpec { box_len: 132.0 }),
             (Method::Dsmc, Some(_)) => {
-                return Err(bad("scene field `md`", "(present)", "only with \"method\": \"md\""));
+                return Err(bad(
+                    "scene field `md`",
+                    "(present)",
+                    "only with \"method\": \"md\"",
+                ));
             }
             (Method::Dsmc, None) => None,
         };
         let density = match (&md, f.density) {
             (Some(_), Some(d)) => {
-                return Err(bad(&o("density"), d, "not with \"method\": \"md\" (the density is particles / box_len^3)"));
+                return Err(bad(
+                    &o("density"),
+                    d,
+                    "not with \"method\": \"md\" (the density is particles / box_len^3)",
+                ));
             }
             (Some(m), None) => particles as f64 / m.box_len.powi(3),
             (None, Some(d)) => d,
             (None, None) => PAPER_DENSITY,
         };
-        check_range("density", flags, density, density > 0.0 && density < 1e300, "allowed range (0, 1e300)")?;
+        check_range(
+            "density",
+            flags,
+            density,
+            density > 0.0 && density < 1e300,
+            "allowed range (0, 1e300)",
+        )?;
         let phi = density * std::f64::consts::PI * sigma.powi(3) / 6.0;
         if phi >= 0.5 {
             let fields = if md.is_some() {
-                format!("{}, scene field `md.box_len` and {}", o("particles"), o("sigma"))
+                format!(
+                    "{}, scene field `md.box_len` and {}",
+                    o("particles"),
+                    o("sigma")
+                )
             } else {
                 format!("{} and {}", o("density"), o("sigma"))
             };
@@ -383,7 +494,11 @@ impl Scene {
         let g2 = (1.0 - phi / 2.0) / (1.0 - phi).powi(3);
         let thermostat = match (mode, &f.thermostat) {
             (Mode::Hcs, Some(_)) => {
-                return Err(bad("scene field `thermostat`", "(present)", "only with \"mode\": \"thermostat\""));
+                return Err(bad(
+                    "scene field `thermostat`",
+                    "(present)",
+                    "only with \"mode\": \"thermostat\"",
+                ));
             }
             (Mode::Hcs, None) => None,
             (Mode::Thermostat, t) => {
@@ -396,7 +511,13 @@ impl Scene {
                             "give one of them, not both",
                         ));
                     }
-                    (Some(c), None) => check_range("thermostat.chi", flags, c, c > 0.0 && c < 1e150, "allowed range (0, 1e150)")?,
+                    (Some(c), None) => check_range(
+                        "thermostat.chi",
+                        flags,
+                        c,
+                        c > 0.0 && c < 1e150,
+                        "allowed range (0, 1e150)",
+                    )?,
                     (None, Some(tt)) => check_range(
                         "thermostat.temperature",
                         flags,
@@ -419,17 +540,20 @@ impl Scene {
                 let mut l = list.clone();
                 l.sort();
                 l.dedup();
-                if smooth
-                    && let Some(x) = l.iter().find(|x| x.needs_spin()) {
-                        return Err(bad(
-                            &o("observables"),
-                            x.name(),
-                            "spin observables need rough spheres (beta > -1): smooth spheres never change their spins",
-                        ));
-                    }
+                if smooth && let Some(x) = l.iter().find(|x| x.needs_spin()) {
+                    return Err(bad(
+                        &o("observables"),
+                        x.name(),
+                        "spin observables need rough spheres (beta > -1): smooth spheres never change their spins",
+                    ));
+                }
                 l
             }
-            None => Observable::ALL.iter().copied().filter(|x| !(smooth && x.needs_spin())).collect(),
+            None => Observable::ALL
+                .iter()
+                .copied()
+                .filter(|x| !(smooth && x.needs_spin()))
+                .collect(),
         };
         let tracers = match (f.tracers, observables.contains(&Observable::Diffusion)) {
             (Some(Tracers::None), true) if f.observables.is_some() => {
@@ -451,17 +575,28 @@ impl Scene {
             (None, false) => Tracers::None,
         };
         let observables = if tracers == Tracers::None {
-            observables.into_iter().filter(|o| *o != Observable::Diffusion).collect()
+            observables
+                .into_iter()
+                .filter(|o| *o != Observable::Diffusion)
+                .collect()
         } else {
             observables
         };
         let force_spin = f.force_spin.unwrap_or(false);
         let series_points = f.series_points.unwrap_or(200);
         if series_points > 1_000_000 {
-            return Err(bad(&o("series_points"), series_points, "allowed range [0, 1e6]"));
+            return Err(bad(
+                &o("series_points"),
+                series_points,
+                "allowed range [0, 1e6]",
+            ));
         }
         if method == Method::Md && mode == Mode::Thermostat {
-            return Err(bad(&o("method"), "md", "the MD engine runs the HCS only (mode hcs)"));
+            return Err(bad(
+                &o("method"),
+                "md",
+                "the MD engine runs the HCS only (mode hcs)",
+            ));
         }
         Ok(Scene {
             description: f.description.clone().unwrap_or_default(),

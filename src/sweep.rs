@@ -28,7 +28,7 @@ use crate::dsmc::Control;
 use crate::report;
 use crate::run::{self, RunFailure};
 use crate::scene::{Method, Mode, Scene, SceneError, SceneFile};
-use serde_json::{json, Map, Value};
+use serde_json::{Map, Value, json};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
@@ -130,7 +130,11 @@ impl Param {
         match self {
             Param::Mode => Kind::Text(&["hcs", "thermostat"]),
             Param::Method => Kind::Text(&["dsmc", "md"]),
-            Param::Eps | Param::Beta | Param::Q | Param::CollisionsPerParticle | Param::Transient => Kind::Real,
+            Param::Eps
+            | Param::Beta
+            | Param::Q
+            | Param::CollisionsPerParticle
+            | Param::Transient => Kind::Real,
             Param::Particles | Param::Replicas | Param::Seed => Kind::Count,
         }
     }
@@ -220,7 +224,11 @@ impl SweepError {
 }
 
 fn bad(field: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> SceneError {
-    SceneError { field: field.to_string(), value: value.to_string(), allowed: allowed.into() }
+    SceneError {
+        field: field.to_string(),
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
 }
 
 /// Rounds a range value to 12 significant digits: `from + i * step` carries round-off that
@@ -246,9 +254,15 @@ fn value_of(param: Param, v: &Value) -> Result<SweepValue, SceneError> {
 }
 
 /// A whole non-negative number (written `2000` or `2000.0`).
-fn count_of(field: &str, x: Option<f64>, shown: impl std::fmt::Display) -> Result<SweepValue, SceneError> {
+fn count_of(
+    field: &str,
+    x: Option<f64>,
+    shown: impl std::fmt::Display,
+) -> Result<SweepValue, SceneError> {
     match x {
-        Some(x) if x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x < 2f64.powi(63) => Ok(SweepValue::Count(x as u64)),
+        Some(x) if x.is_finite() && x >= 0.0 && x.fract() == 0.0 && x < 2f64.powi(63) => {
+            Ok(SweepValue::Count(x as u64))
+        }
         _ => Err(bad(field, shown, "a whole non-negative number")),
     }
 }
@@ -263,19 +277,40 @@ fn axis_values(param: Param, spec: &Value) -> Result<Vec<SweepValue>, SceneError
             if list.is_empty() {
                 return Err(bad(&field, "[]", "a non-empty list"));
             }
-            list.iter().map(|v| value_of(param, v)).collect::<Result<Vec<_>, _>>()?
+            list.iter()
+                .map(|v| value_of(param, v))
+                .collect::<Result<Vec<_>, _>>()?
         }
         Value::Object(range) => {
             if let Kind::Text(_) = param.kind() {
-                return Err(bad(&field, spec, "a list of strings (a range needs numbers)"));
+                return Err(bad(
+                    &field,
+                    spec,
+                    "a list of strings (a range needs numbers)",
+                ));
             }
-            if let Some(k) = range.keys().find(|k| !["from", "to", "steps"].contains(&k.as_str())) {
-                return Err(bad(&sub(k), &range[k], "a range has only the keys from, to, steps"));
+            if let Some(k) = range
+                .keys()
+                .find(|k| !["from", "to", "steps"].contains(&k.as_str()))
+            {
+                return Err(bad(
+                    &sub(k),
+                    &range[k],
+                    "a range has only the keys from, to, steps",
+                ));
             }
             let num = |k: &str| -> Result<f64, SceneError> {
-                range.get(k).and_then(Value::as_f64).filter(|x| x.is_finite()).ok_or_else(|| {
-                    bad(&sub(k), range.get(k).unwrap_or(&Value::Null), "a finite number (required)")
-                })
+                range
+                    .get(k)
+                    .and_then(Value::as_f64)
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| {
+                        bad(
+                            &sub(k),
+                            range.get(k).unwrap_or(&Value::Null),
+                            "a finite number (required)",
+                        )
+                    })
             };
             let (from, to) = (num("from")?, num("to")?);
             let steps = match range.get("steps").and_then(Value::as_u64) {
@@ -284,30 +319,56 @@ fn axis_values(param: Param, spec: &Value) -> Result<Vec<SweepValue>, SceneError
                     return Err(bad(
                         &sub("steps"),
                         range.get("steps").unwrap_or(&Value::Null),
-                        format!("a whole number in [1, {MAX_POINTS}] (the number of points, ends included)"),
+                        format!(
+                            "a whole number in [1, {MAX_POINTS}] (the number of points, ends included)"
+                        ),
                     ));
                 }
             };
             if steps == 1 && from != to {
-                return Err(bad(&sub("steps"), 1, "at least 2 when from != to (both ends are points)"));
+                return Err(bad(
+                    &sub("steps"),
+                    1,
+                    "at least 2 when from != to (both ends are points)",
+                ));
             }
-            let at = |i: usize| if steps == 1 { from } else { tidy(from + (to - from) * i as f64 / (steps - 1) as f64) };
+            let at = |i: usize| {
+                if steps == 1 {
+                    from
+                } else {
+                    tidy(from + (to - from) * i as f64 / (steps - 1) as f64)
+                }
+            };
             (0..steps)
                 .map(|i| match param.kind() {
                     Kind::Count => count_of(
                         &field,
                         Some(at(i)),
-                        format!("{} (point {} of the range; choose steps so that every point is whole)", at(i), i + 1),
+                        format!(
+                            "{} (point {} of the range; choose steps so that every point is whole)",
+                            at(i),
+                            i + 1
+                        ),
                     ),
                     _ => Ok(SweepValue::Real(at(i))),
                 })
                 .collect::<Result<Vec<_>, _>>()?
         }
-        _ => return Err(bad(&field, spec, "a list [..] or a range {\"from\": a, \"to\": b, \"steps\": n}")),
+        _ => {
+            return Err(bad(
+                &field,
+                spec,
+                "a list [..] or a range {\"from\": a, \"to\": b, \"steps\": n}",
+            ));
+        }
     };
     for (i, v) in values.iter().enumerate() {
         if values[..i].iter().any(|w| w.to_string() == v.to_string()) {
-            return Err(bad(&field, v, "each value once (two points would share one name and one result file)"));
+            return Err(bad(
+                &field,
+                v,
+                "each value once (two points would share one name and one result file)",
+            ));
         }
     }
     Ok(values)
@@ -316,18 +377,33 @@ fn axis_values(param: Param, spec: &Value) -> Result<Vec<SweepValue>, SceneError
 /// The axes of a `"sweep"` object, in the order of [`Param::ALL`].
 fn axes_of(sweep: &Value) -> Result<Vec<Axis>, SceneError> {
     let Value::Object(map) = sweep else {
-        return Err(bad("scene field `sweep`", sweep, "an object of parameter lists or ranges"));
+        return Err(bad(
+            "scene field `sweep`",
+            sweep,
+            "an object of parameter lists or ranges",
+        ));
     };
     if map.is_empty() {
         return Err(bad("scene field `sweep`", "{}", "at least one parameter"));
     }
     let names: Vec<&str> = Param::ALL.iter().map(|p| p.name()).collect();
     if let Some(k) = map.keys().find(|k| Param::from_name(k).is_none()) {
-        return Err(bad(&format!("scene field `sweep.{k}`"), "(present)", format!("a sweepable parameter: {}", names.join(", "))));
+        return Err(bad(
+            &format!("scene field `sweep.{k}`"),
+            "(present)",
+            format!("a sweepable parameter: {}", names.join(", ")),
+        ));
     }
     Param::ALL
         .iter()
-        .filter_map(|&p| map.get(p.name()).map(|spec| Ok(Axis { param: p, values: axis_values(p, spec)? })))
+        .filter_map(|&p| {
+            map.get(p.name()).map(|spec| {
+                Ok(Axis {
+                    param: p,
+                    values: axis_values(p, spec)?,
+                })
+            })
+        })
         .collect()
 }
 
@@ -351,7 +427,11 @@ fn combinations(axes: &[Axis]) -> Vec<Vec<(Param, SweepValue)>> {
 
 /// The stable name of a point: `param=value` joined by `_` in sweep order.
 pub fn point_name(values: &[(Param, SweepValue)]) -> String {
-    values.iter().map(|(p, v)| format!("{}={v}", p.name())).collect::<Vec<_>>().join("_")
+    values
+        .iter()
+        .map(|(p, v)| format!("{}={v}", p.name()))
+        .collect::<Vec<_>>()
+        .join("_")
 }
 
 /// Substitutes a point's values into the base scene.
@@ -359,7 +439,13 @@ fn substitute(base: &SceneFile, values: &[(Param, SweepValue)]) -> SceneFile {
     let mut f = base.clone();
     for (p, v) in values {
         match (p, v) {
-            (Param::Mode, SweepValue::Text(s)) => f.mode = Some(if s == "hcs" { Mode::Hcs } else { Mode::Thermostat }),
+            (Param::Mode, SweepValue::Text(s)) => {
+                f.mode = Some(if s == "hcs" {
+                    Mode::Hcs
+                } else {
+                    Mode::Thermostat
+                })
+            }
             (Param::Method, SweepValue::Text(s)) => {
                 // A sweep over the method shares one base scene: its `md` block belongs to the
                 // MD points and its `density` to the DSMC points.
@@ -374,7 +460,9 @@ fn substitute(base: &SceneFile, values: &[(Param, SweepValue)]) -> SceneFile {
             (Param::Eps, SweepValue::Real(x)) => f.eps = Some(*x),
             (Param::Beta, SweepValue::Real(x)) => f.beta = Some(*x),
             (Param::Q, SweepValue::Real(x)) => f.q = Some(*x),
-            (Param::CollisionsPerParticle, SweepValue::Real(x)) => f.collisions_per_particle = Some(*x),
+            (Param::CollisionsPerParticle, SweepValue::Real(x)) => {
+                f.collisions_per_particle = Some(*x)
+            }
             (Param::Transient, SweepValue::Real(x)) => f.transient = Some(*x),
             (Param::Particles, SweepValue::Count(n)) => f.particles = Some(*n),
             (Param::Replicas, SweepValue::Count(n)) => f.replicas = Some(*n),
@@ -388,10 +476,17 @@ fn substitute(base: &SceneFile, values: &[(Param, SweepValue)]) -> SceneFile {
 
 /// Resolves one point, with errors naming `sweep.<param>` and the point, and the checks that
 /// `run::run` would otherwise only make once the point starts (so that nothing runs at all).
-fn resolve_point(base: &SceneFile, index: usize, values: Vec<(Param, SweepValue)>) -> Result<Point, SceneError> {
+fn resolve_point(
+    base: &SceneFile,
+    index: usize,
+    values: Vec<(Param, SweepValue)>,
+) -> Result<Point, SceneError> {
     let name = point_name(&values);
     let f = substitute(base, &values);
-    let flags: BTreeMap<String, String> = values.iter().map(|(p, _)| (p.name().to_string(), format!("sweep.{}", p.name()))).collect();
+    let flags: BTreeMap<String, String> = values
+        .iter()
+        .map(|(p, _)| (p.name().to_string(), format!("sweep.{}", p.name())))
+        .collect();
     let in_point = |mut e: SceneError| {
         if let Some(param) = e.field.strip_prefix("flag sweep.") {
             e.field = format!("scene field `sweep.{param}`");
@@ -400,25 +495,44 @@ fn resolve_point(base: &SceneFile, index: usize, values: Vec<(Param, SweepValue)
         e
     };
     let scene = Scene::resolve(&f, &flags).map_err(in_point)?;
-    let late = |what: &str, msg: String| in_point(bad(&format!("scene field `{what}`"), "(as resolved)", msg));
+    let late = |what: &str, msg: String| {
+        in_point(bad(&format!("scene field `{what}`"), "(as resolved)", msg))
+    };
     run::noise_setting(&scene).map_err(|e| late("thermostat", e.to_string()))?;
     if scene.method == Method::Md {
-        run::md_config(&scene).validate().map_err(|e| late("method", e.to_string()))?;
+        run::md_config(&scene)
+            .validate()
+            .map_err(|e| late("method", e.to_string()))?;
     }
-    Ok(Point { index, name, values, scene })
+    Ok(Point {
+        index,
+        name,
+        values,
+        scene,
+    })
 }
 
 /// Parses and validates a sweep scene: every point is resolved before anything runs.
 pub fn plan(text: &str) -> Result<Plan, SceneError> {
     let mut base = SceneFile::parse(text)?;
-    let sweep = base
-        .sweep
-        .take()
-        .ok_or_else(|| bad("scene field `sweep`", "(missing)", "a sweep scene needs a \"sweep\" object of parameter lists or ranges"))?;
+    let sweep = base.sweep.take().ok_or_else(|| {
+        bad(
+            "scene field `sweep`",
+            "(missing)",
+            "a sweep scene needs a \"sweep\" object of parameter lists or ranges",
+        )
+    })?;
     let axes = axes_of(&sweep)?;
-    let total: usize = axes.iter().try_fold(1usize, |n, a| n.checked_mul(a.values.len())).unwrap_or(usize::MAX);
+    let total: usize = axes
+        .iter()
+        .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+        .unwrap_or(usize::MAX);
     if total > MAX_POINTS {
-        return Err(bad("scene field `sweep`", format!("{total} points"), format!("at most {MAX_POINTS} points")));
+        return Err(bad(
+            "scene field `sweep`",
+            format!("{total} points"),
+            format!("at most {MAX_POINTS} points"),
+        ));
     }
     let points = combinations(&axes)
         .into_iter()
@@ -438,7 +552,9 @@ pub struct Shard {
 impl Shard {
     pub fn parse(s: &str) -> Result<Shard, SceneError> {
         let allowed = "K/N with whole numbers 1 <= K <= N (e.g. 3/8)";
-        let (k, n) = s.split_once('/').ok_or_else(|| bad("flag --shard", s, allowed))?;
+        let (k, n) = s
+            .split_once('/')
+            .ok_or_else(|| bad("flag --shard", s, allowed))?;
         match (k.trim().parse::<usize>(), n.trim().parse::<usize>()) {
             (Ok(k), Ok(n)) if k >= 1 && k <= n => Ok(Shard { k, n }),
             _ => Err(bad("flag --shard", s, allowed)),
@@ -487,7 +603,10 @@ pub fn point_path(out_dir: &Path, name: &str) -> PathBuf {
 /// JSON as written and read back: rows are always built from parsed text, so that a row made
 /// right after a run and one made from the file later are the same to the last bit.
 fn reparse(v: &Value) -> Value {
-    serde_json::to_string(v).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or(Value::Null)
+    serde_json::to_string(v)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null)
 }
 
 /// The existing result of a point, if it is complete and was made from the same scene.
@@ -495,18 +614,29 @@ fn existing(path: &Path, p: &Point) -> Option<Value> {
     let text = std::fs::read_to_string(path).ok()?;
     let v: Value = serde_json::from_str(&text).ok()?;
     let fresh = reparse(&serde_json::to_value(&p.scene).ok()?);
-    let same = fresh.as_object()?.iter().all(|(k, x)| v["params"].get(k) == Some(x));
+    let same = fresh
+        .as_object()?
+        .iter()
+        .all(|(k, x)| v["params"].get(k) == Some(x));
     (v["complete"] == json!(true) && same).then_some(v)
 }
 
 /// Runs one point and writes its result file; the result as read back, or why there is none.
-fn run_point(p: &Point, opt: &Options, inner_threads: usize, stop: &Arc<AtomicBool>) -> Result<Value, String> {
+fn run_point(
+    p: &Point,
+    opt: &Options,
+    inner_threads: usize,
+    stop: &Arc<AtomicBool>,
+) -> Result<Value, String> {
     if stop.load(Ordering::Relaxed) {
         return Err("not started (stopped by a signal)".into());
     }
     let mut scene = p.scene.clone();
     scene.threads = scene.threads.or(Some(inner_threads));
-    let ctl = Control { collisions: AtomicU64::new(0), stop: stop.clone() };
+    let ctl = Control {
+        collisions: AtomicU64::new(0),
+        stop: stop.clone(),
+    };
     let outcome = run::run(&scene, &ctl).map_err(|e| match e {
         RunFailure::BadInput(s) | RunFailure::Runtime(s) => s,
     })?;
@@ -514,12 +644,20 @@ fn run_point(p: &Point, opt: &Options, inner_threads: usize, stop: &Arc<AtomicBo
     // do not depend on how the sweep was spread; performance.threads records what ran.
     let mut result = report::result(&p.scene, &outcome, &opt.command);
     if let Value::Object(m) = &mut result {
-        let values: Map<String, Value> = p.values.iter().map(|(k, v)| (k.name().to_string(), v.to_json())).collect();
-        m.insert("sweep".into(), json!({ "point": p.name, "index": p.index, "values": values, "config": opt.config }));
+        let values: Map<String, Value> = p
+            .values
+            .iter()
+            .map(|(k, v)| (k.name().to_string(), v.to_json()))
+            .collect();
+        m.insert(
+            "sweep".into(),
+            json!({ "point": p.name, "index": p.index, "values": values, "config": opt.config }),
+        );
     }
     let path = point_path(&opt.out_dir, &p.name);
     let sink = OutputSink::open(Some(&path))?;
-    sink.write(&result).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    sink.write(&result)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(reparse(&result))
 }
 
@@ -538,22 +676,82 @@ const MEASURED: [(&str, &str); 9] = [
 
 /// Theory values of a summary row: (column, key in the result's theory block, unit, meaning).
 const THEORY: [(&str, &str, &str, &str); 16] = [
-    ("D_over_DE_maxwell", "D_over_DE_maxwell", "D_E", "eq:D_roughMax (HCS) / eq:D_termo with a20 = 0 (thermostat)"),
-    ("D_over_DE_sonine", "D_over_DE_sonine", "D_E", "eq:D_rough / eq:D_termo with the measured coefficients"),
-    ("D_over_DE_sonine_theory", "D_over_DE_sonine_theory", "D_E", "eq:D_rough / eq:D_termo with the Sonine-theory coefficients"),
-    ("D_over_DE_galerkin", "D_over_DE_galerkin", "D_E", "Galerkin Boltzmann-Lorentz, Maxwellian gas at r_maxwell"),
-    ("D_over_DE_galerkin_sonine", "D_over_DE_galerkin_sonine", "D_E", "Galerkin Boltzmann-Lorentz, gas with the Sonine-theory cumulants"),
-    ("r_maxwell", "r_maxwell", "1", "Maxwell r (eq:r_steady in the HCS)"),
-    ("zeta_star_maxwell", "zeta_star_maxwell", "1", "eq:psi_tr, Maxwell"),
-    ("zeta_star_sonine", "zeta_star_sonine", "1", "eq:psi_tr with the measured coefficients"),
-    ("zeta_star_sonine_theory", "zeta_star_sonine_theory", "1", "eq:psi_tr with the Sonine-theory coefficients"),
+    (
+        "D_over_DE_maxwell",
+        "D_over_DE_maxwell",
+        "D_E",
+        "eq:D_roughMax (HCS) / eq:D_termo with a20 = 0 (thermostat)",
+    ),
+    (
+        "D_over_DE_sonine",
+        "D_over_DE_sonine",
+        "D_E",
+        "eq:D_rough / eq:D_termo with the measured coefficients",
+    ),
+    (
+        "D_over_DE_sonine_theory",
+        "D_over_DE_sonine_theory",
+        "D_E",
+        "eq:D_rough / eq:D_termo with the Sonine-theory coefficients",
+    ),
+    (
+        "D_over_DE_galerkin",
+        "D_over_DE_galerkin",
+        "D_E",
+        "Galerkin Boltzmann-Lorentz, Maxwellian gas at r_maxwell",
+    ),
+    (
+        "D_over_DE_galerkin_sonine",
+        "D_over_DE_galerkin_sonine",
+        "D_E",
+        "Galerkin Boltzmann-Lorentz, gas with the Sonine-theory cumulants",
+    ),
+    (
+        "r_maxwell",
+        "r_maxwell",
+        "1",
+        "Maxwell r (eq:r_steady in the HCS)",
+    ),
+    (
+        "zeta_star_maxwell",
+        "zeta_star_maxwell",
+        "1",
+        "eq:psi_tr, Maxwell",
+    ),
+    (
+        "zeta_star_sonine",
+        "zeta_star_sonine",
+        "1",
+        "eq:psi_tr with the measured coefficients",
+    ),
+    (
+        "zeta_star_sonine_theory",
+        "zeta_star_sonine_theory",
+        "1",
+        "eq:psi_tr with the Sonine-theory coefficients",
+    ),
     ("sonine_r", "sonine.r", "1", "linearised Sonine theory"),
     ("sonine_a20", "sonine.a20", "1", "linearised Sonine theory"),
     ("sonine_a02", "sonine.a02", "1", "linearised Sonine theory"),
     ("sonine_a11", "sonine.a11", "1", "linearised Sonine theory"),
-    ("sonine_bbar", "sonine.bbar", "1", "linearised Sonine theory"),
-    ("a2_vne", "a2_vne", "1", "van Noije-Ernst a2 (smooth spheres only)"),
-    ("T_energy_balance", "T_energy_balance", "scene energy", "thermostat: eq:psi_tr energy balance with the measured coefficients"),
+    (
+        "sonine_bbar",
+        "sonine.bbar",
+        "1",
+        "linearised Sonine theory",
+    ),
+    (
+        "a2_vne",
+        "a2_vne",
+        "1",
+        "van Noije-Ernst a2 (smooth spheres only)",
+    ),
+    (
+        "T_energy_balance",
+        "T_energy_balance",
+        "scene energy",
+        "thermostat: eq:psi_tr energy balance with the measured coefficients",
+    ),
 ];
 
 /// Scene parameters of every row (whether swept or not), so that summaries of different sweeps
@@ -574,18 +772,52 @@ const SCENE_COLUMNS: [(&str, &str); 10] = [
 /// The columns of a summary: name, unit, meaning.
 pub fn columns() -> Vec<(String, String, String)> {
     let mut c = vec![
-        ("index".into(), "1".into(), "position of the point in the sweep's product (0-based)".into()),
-        ("point".into(), "-".into(), "name of the point (its result file is points/<point>.json)".into()),
+        (
+            "index".into(),
+            "1".into(),
+            "position of the point in the sweep's product (0-based)".into(),
+        ),
+        (
+            "point".into(),
+            "-".into(),
+            "name of the point (its result file is points/<point>.json)".into(),
+        ),
     ];
-    c.extend(SCENE_COLUMNS.iter().map(|(n, u)| (n.to_string(), u.to_string(), "resolved scene value".to_string())));
+    c.extend(SCENE_COLUMNS.iter().map(|(n, u)| {
+        (
+            n.to_string(),
+            u.to_string(),
+            "resolved scene value".to_string(),
+        )
+    }));
     for (q, u) in MEASURED {
         c.push((format!("{q}_mean"), u.into(), format!("measured {q}, mean")));
-        c.push((format!("{q}_stderr"), u.into(), format!("measured {q}, one standard error")));
+        c.push((
+            format!("{q}_stderr"),
+            u.into(),
+            format!("measured {q}, one standard error"),
+        ));
     }
-    c.extend(THEORY.iter().map(|(n, _, u, m)| (n.to_string(), u.to_string(), m.to_string())));
-    c.push(("complete".into(), "bool".into(), "the point ran to the end (false: failed, stopped or not started)".into()));
-    c.push(("state_reached".into(), "bool".into(), "scaling (HCS) or steady (thermostat) state reached in the window".into()));
-    c.push(("wall_s".into(), "s".into(), "wall time of the point's run".into()));
+    c.extend(
+        THEORY
+            .iter()
+            .map(|(n, _, u, m)| (n.to_string(), u.to_string(), m.to_string())),
+    );
+    c.push((
+        "complete".into(),
+        "bool".into(),
+        "the point ran to the end (false: failed, stopped or not started)".into(),
+    ));
+    c.push((
+        "state_reached".into(),
+        "bool".into(),
+        "scaling (HCS) or steady (thermostat) state reached in the window".into(),
+    ));
+    c.push((
+        "wall_s".into(),
+        "s".into(),
+        "wall time of the point's run".into(),
+    ));
     c
 }
 
@@ -609,9 +841,17 @@ fn row(p: &Point, result: Option<&Value>) -> Value {
         let v = key.split('.').fold(&r["theory"], |v, k| &v[k]);
         m.insert(c.into(), num(v));
     }
-    let reached = r["scaling_state"]["reached"].as_bool().or(r["steady_state"]["reached"].as_bool());
-    m.insert("complete".into(), json!(r["complete"].as_bool().unwrap_or(false)));
-    m.insert("state_reached".into(), reached.map_or(Value::Null, |b| json!(b)));
+    let reached = r["scaling_state"]["reached"]
+        .as_bool()
+        .or(r["steady_state"]["reached"].as_bool());
+    m.insert(
+        "complete".into(),
+        json!(r["complete"].as_bool().unwrap_or(false)),
+    );
+    m.insert(
+        "state_reached".into(),
+        reached.map_or(Value::Null, |b| json!(b)),
+    );
     m.insert("wall_s".into(), num(&r["performance"]["wall_s"]));
     Value::Object(m)
 }
@@ -627,12 +867,21 @@ fn header(plan: &Plan, config: &str) -> Map<String, Value> {
         .iter()
         .map(|a| json!({ "name": a.param.name(), "values": a.values.iter().map(SweepValue::to_json).collect::<Vec<_>>() }))
         .collect();
-    let cols: Vec<Value> = columns().into_iter().map(|(n, u, m)| json!({ "name": n, "unit": u, "meaning": m })).collect();
+    let cols: Vec<Value> = columns()
+        .into_iter()
+        .map(|(n, u, m)| json!({ "name": n, "unit": u, "meaning": m }))
+        .collect();
     let mut h = Map::new();
     h.insert("schema".into(), json!(SUMMARY_SCHEMA));
-    h.insert("description".into(), json!(plan.base.description.clone().unwrap_or_default()));
+    h.insert(
+        "description".into(),
+        json!(plan.base.description.clone().unwrap_or_default()),
+    );
     h.insert("config".into(), json!(config));
-    h.insert("order".into(), json!("Cartesian product of the axes, first axis slowest; index = position in it"));
+    h.insert(
+        "order".into(),
+        json!("Cartesian product of the axes, first axis slowest; index = position in it"),
+    );
     h.insert("axes".into(), Value::Array(axes));
     h.insert("points_total".into(), json!(plan.points.len()));
     h.insert("base_scene".into(), base);
@@ -662,7 +911,10 @@ fn cell(v: &Value) -> String {
     match v {
         Value::Null => String::new(),
         Value::String(s) => s.clone(),
-        Value::Number(n) => n.as_f64().filter(|_| !n.is_u64() && !n.is_i64()).map_or(n.to_string(), |x| format!("{x}")),
+        Value::Number(n) => n
+            .as_f64()
+            .filter(|_| !n.is_u64() && !n.is_i64())
+            .map_or(n.to_string(), |x| format!("{x}")),
         other => other.to_string(),
     }
 }
@@ -680,9 +932,18 @@ pub fn csv_text(summary: &Value) -> String {
     if let Some(s) = summary["shard"].as_str() {
         out += &format!("# shard {s}: rows with index % N == K - 1 only\n");
     }
-    let units: Vec<String> = cols.iter().filter(|c| c.1 != "1" && c.1 != "-").map(|c| format!("{} [{}]", c.0, c.1)).collect();
-    out += &format!("# units: dimensionless unless listed: {}\n", units.join(", "));
-    let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+    let units: Vec<String> = cols
+        .iter()
+        .filter(|c| c.1 != "1" && c.1 != "-")
+        .map(|c| format!("{} [{}]", c.0, c.1))
+        .collect();
+    out += &format!(
+        "# units: dimensionless unless listed: {}\n",
+        units.join(", ")
+    );
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
     let _ = w.write_record(cols.iter().map(|c| c.0.as_str()));
     for r in summary["rows"].as_array().into_iter().flatten() {
         let _ = w.write_record(cols.iter().map(|c| cell(&r[c.0.as_str()])));
@@ -692,7 +953,10 @@ pub fn csv_text(summary: &Value) -> String {
 
 /// Writes text atomically (temporary file beside the target, then rename).
 fn write_atomic(path: &Path, text: &str) -> Result<(), String> {
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     std::fs::write(&tmp, text)
         .and_then(|_| std::fs::rename(&tmp, path))
@@ -711,7 +975,8 @@ fn write_summary(dir: &Path, stem: &str, summary: &Value) -> Result<(PathBuf, Pa
 
 /// Threads of the whole sweep (`None`: all cores).
 fn total_threads(t: Option<usize>) -> usize {
-    t.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1)
+    t.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1)
 }
 
 /// One line on standard error per finished point.
@@ -720,10 +985,18 @@ fn progress(k: usize, n: usize, p: &Point, r: &Result<Value, String>) {
         Ok(v) => eprintln!(
             "dsmc sweep: [{k}/{n}] {}: D/D_E = {:.5} +- {:.5}, {:.1} s{}",
             p.name,
-            v["measured"]["D_over_DE"]["mean"].as_f64().unwrap_or(f64::NAN),
-            v["measured"]["D_over_DE"]["stderr"].as_f64().unwrap_or(f64::NAN),
+            v["measured"]["D_over_DE"]["mean"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
+            v["measured"]["D_over_DE"]["stderr"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
             v["performance"]["wall_s"].as_f64().unwrap_or(0.0),
-            if v["complete"] == json!(true) { "" } else { " (incomplete)" }
+            if v["complete"] == json!(true) {
+                ""
+            } else {
+                " (incomplete)"
+            }
         ),
         Err(e) => eprintln!("dsmc sweep: [{k}/{n}] {}: {e}", p.name),
     }
@@ -732,18 +1005,46 @@ fn progress(k: usize, n: usize, p: &Point, r: &Result<Value, String>) {
 /// Runs the points of a plan (its shard of them), skipping finished ones, and writes the
 /// summary. `stop` (set by a signal) stops running points at their next step and keeps the
 /// remaining ones from starting.
-pub fn execute(plan: &Plan, opt: &Options, stop: &Arc<AtomicBool>) -> Result<SweepOutcome, SweepError> {
+pub fn execute(
+    plan: &Plan,
+    opt: &Options,
+    stop: &Arc<AtomicBool>,
+) -> Result<SweepOutcome, SweepError> {
     let start = Instant::now();
     let points_dir = opt.out_dir.join("points");
-    std::fs::create_dir_all(&points_dir)
-        .map_err(|e| SweepError::BadInput(format!("flag --out-dir = {}: cannot be created ({e})", opt.out_dir.display())))?;
-    let mine: Vec<&Point> = plan.points.iter().filter(|p| opt.shard.is_none_or(|s| s.contains(p.index))).collect();
-    let done: Vec<Option<Value>> =
-        mine.iter().map(|p| if opt.force { None } else { existing(&point_path(&opt.out_dir, &p.name), p) }).collect();
-    let todo: Vec<&Point> = mine.iter().zip(&done).filter(|(_, d)| d.is_none()).map(|(p, _)| *p).collect();
+    std::fs::create_dir_all(&points_dir).map_err(|e| {
+        SweepError::BadInput(format!(
+            "flag --out-dir = {}: cannot be created ({e})",
+            opt.out_dir.display()
+        ))
+    })?;
+    let mine: Vec<&Point> = plan
+        .points
+        .iter()
+        .filter(|p| opt.shard.is_none_or(|s| s.contains(p.index)))
+        .collect();
+    let done: Vec<Option<Value>> = mine
+        .iter()
+        .map(|p| {
+            if opt.force {
+                None
+            } else {
+                existing(&point_path(&opt.out_dir, &p.name), p)
+            }
+        })
+        .collect();
+    let todo: Vec<&Point> = mine
+        .iter()
+        .zip(&done)
+        .filter(|(_, d)| d.is_none())
+        .map(|(p, _)| *p)
+        .collect();
     let skipped = mine.len() - todo.len();
     if !opt.quiet && skipped > 0 {
-        eprintln!("dsmc sweep: {skipped} of {} points already done (complete result files); --force reruns them", mine.len());
+        eprintln!(
+            "dsmc sweep: {skipped} of {} points already done (complete result files); --force reruns them",
+            mine.len()
+        );
     }
     // Points run side by side, each on an equal share of the threads; how they are spread
     // changes no result (every random stream is a function of the point's seed). Plain threads
@@ -786,7 +1087,11 @@ pub fn execute(plan: &Plan, opt: &Options, stop: &Arc<AtomicBool>) -> Result<Swe
         })
         .collect();
     let mut summary = header(plan, &opt.config);
-    summary.insert("shard".into(), opt.shard.map_or(Value::Null, |s| json!(format!("{}/{}", s.k, s.n))));
+    summary.insert(
+        "shard".into(),
+        opt.shard
+            .map_or(Value::Null, |s| json!(format!("{}/{}", s.k, s.n))),
+    );
     summary.insert("rows".into(), Value::Array(rows));
     summary.insert(
         "run".into(),
@@ -797,8 +1102,16 @@ pub fn execute(plan: &Plan, opt: &Options, stop: &Arc<AtomicBool>) -> Result<Swe
     );
     let summary = Value::Object(summary);
     let stem = opt.shard.map_or("summary".to_string(), |s| s.file_stem());
-    let (summary_json, summary_csv) = write_summary(&opt.out_dir, &stem, &summary).map_err(SweepError::Failure)?;
-    Ok(SweepOutcome { summary, ran: todo.len(), skipped, incomplete, summary_json, summary_csv })
+    let (summary_json, summary_csv) =
+        write_summary(&opt.out_dir, &stem, &summary).map_err(SweepError::Failure)?;
+    Ok(SweepOutcome {
+        summary,
+        ran: todo.len(),
+        skipped,
+        incomplete,
+        summary_json,
+        summary_csv,
+    })
 }
 
 /// Reads one merge input: a summary file, or a sweep directory (its shard summaries, else its
@@ -807,12 +1120,18 @@ fn merge_inputs(path: &Path) -> Result<Vec<PathBuf>, SweepError> {
     if !path.is_dir() {
         return Ok(vec![path.to_path_buf()]);
     }
-    let entries = std::fs::read_dir(path)
-        .map_err(|e| SweepError::BadInput(format!("merge input {}: cannot be read ({e})", path.display())))?;
+    let entries = std::fs::read_dir(path).map_err(|e| {
+        SweepError::BadInput(format!(
+            "merge input {}: cannot be read ({e})",
+            path.display()
+        ))
+    })?;
     let mut shards: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
-            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("summary-shard-") && n.ends_with(".json"))
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("summary-shard-") && n.ends_with(".json"))
         })
         .collect();
     shards.sort();
@@ -832,9 +1151,12 @@ fn merge_inputs(path: &Path) -> Result<Vec<PathBuf>, SweepError> {
 /// Joins summaries of one sweep (shards, in any order, possibly overlapping) into the summary of
 /// the whole sweep. Every point must be covered; a point in two inputs must have the same row.
 pub fn merge(summaries: &[(String, Value)]) -> Result<Value, SweepError> {
-    let bad_in = |name: &str, what: String| SweepError::BadInput(format!("merge input {name}: {what}"));
+    let bad_in =
+        |name: &str, what: String| SweepError::BadInput(format!("merge input {name}: {what}"));
     let Some((first_name, first)) = summaries.first() else {
-        return Err(SweepError::BadInput("no merge inputs given (summary files or sweep directories)".into()));
+        return Err(SweepError::BadInput(
+            "no merge inputs given (summary files or sweep directories)".into(),
+        ));
     };
     // What identifies the sweep: everything but the rows, the shard, the run and the path by
     // which the scene file was named (shards on a cluster may name it differently).
@@ -852,17 +1174,33 @@ pub fn merge(summaries: &[(String, Value)]) -> Result<Value, SweepError> {
     let mut ran = 0;
     for (name, s) in summaries {
         if s["schema"] != json!(SUMMARY_SCHEMA) {
-            return Err(bad_in(name, format!("schema {} (expected {SUMMARY_SCHEMA})", s["schema"])));
+            return Err(bad_in(
+                name,
+                format!("schema {} (expected {SUMMARY_SCHEMA})", s["schema"]),
+            ));
         }
         if identity(s) != id {
-            return Err(bad_in(name, format!("a different sweep than {first_name} (its header, axes or base scene differ)")));
+            return Err(bad_in(
+                name,
+                format!(
+                    "a different sweep than {first_name} (its header, axes or base scene differ)"
+                ),
+            ));
         }
         ran += s["run"]["ran"].as_u64().unwrap_or(0);
         for r in s["rows"].as_array().into_iter().flatten() {
-            let i = r["index"].as_u64().ok_or_else(|| bad_in(name, "a row without an index".into()))?;
+            let i = r["index"]
+                .as_u64()
+                .ok_or_else(|| bad_in(name, "a row without an index".into()))?;
             match rows.get(&i) {
                 Some(old) if comparable_row(old) != comparable_row(r) => {
-                    return Err(bad_in(name, format!("point {} differs from the same point in another input", r["point"])));
+                    return Err(bad_in(
+                        name,
+                        format!(
+                            "point {} differs from the same point in another input",
+                            r["point"]
+                        ),
+                    ));
                 }
                 Some(_) => {}
                 None => {
@@ -882,13 +1220,20 @@ pub fn merge(summaries: &[(String, Value)]) -> Result<Value, SweepError> {
             if missing.len() > 10 { ", ..." } else { "" }
         )));
     }
-    let incomplete: Vec<Value> = rows.values().filter(|r| r["complete"] != json!(true)).map(|r| r["point"].clone()).collect();
+    let incomplete: Vec<Value> = rows
+        .values()
+        .filter(|r| r["complete"] != json!(true))
+        .map(|r| r["point"].clone())
+        .collect();
     let mut out = id.as_object().cloned().unwrap_or_default();
     out.insert("config".into(), first["config"].clone());
     out.insert("shard".into(), Value::Null);
     out.insert("rows".into(), Value::Array(rows.into_values().collect()));
     let inputs: Vec<&String> = summaries.iter().map(|(n, _)| n).collect();
-    out.insert("run".into(), json!({ "merged_from": inputs, "ran": ran, "incomplete": incomplete }));
+    out.insert(
+        "run".into(),
+        json!({ "merged_from": inputs, "ran": ran, "incomplete": incomplete }),
+    );
     Ok(Value::Object(out))
 }
 
@@ -914,9 +1259,18 @@ pub fn sweep_command(a: &SweepArgs) -> u8 {
 
 fn sweep_main(a: &SweepArgs) -> Result<u8, SweepError> {
     let bad_input = |e: SceneError| SweepError::BadInput(e.to_string());
-    let text = std::fs::read_to_string(&a.config)
-        .map_err(|e| SweepError::BadInput(format!("flag --config = {}: cannot be read ({e})", a.config.display())))?;
-    let shard = a.shard.as_deref().map(Shard::parse).transpose().map_err(bad_input)?;
+    let text = std::fs::read_to_string(&a.config).map_err(|e| {
+        SweepError::BadInput(format!(
+            "flag --config = {}: cannot be read ({e})",
+            a.config.display()
+        ))
+    })?;
+    let shard = a
+        .shard
+        .as_deref()
+        .map(Shard::parse)
+        .transpose()
+        .map_err(bad_input)?;
     if a.threads == Some(0) {
         return Err(bad_input(bad("flag --threads", 0, "at least 1")));
     }
@@ -949,7 +1303,10 @@ fn sweep_main(a: &SweepArgs) -> Result<u8, SweepError> {
         );
     }
     if !out.incomplete.is_empty() {
-        eprintln!("dsmc sweep: incomplete points (rerun the same command to resume): {}", out.incomplete.join(", "));
+        eprintln!(
+            "dsmc sweep: incomplete points (rerun the same command to resume): {}",
+            out.incomplete.join(", ")
+        );
         return Ok(1);
     }
     Ok(0)
@@ -972,24 +1329,43 @@ fn merge_main(a: &MergeArgs) -> Result<(), SweepError> {
     for input in &a.inputs {
         for path in merge_inputs(input)? {
             let name = path.display().to_string();
-            let text = std::fs::read_to_string(&path)
-                .map_err(|e| SweepError::BadInput(format!("merge input {name}: cannot be read ({e})")))?;
-            let v: Value = serde_json::from_str(&text)
-                .map_err(|e| SweepError::BadInput(format!("merge input {name}: not a summary (JSON: {e})")))?;
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                SweepError::BadInput(format!("merge input {name}: cannot be read ({e})"))
+            })?;
+            let v: Value = serde_json::from_str(&text).map_err(|e| {
+                SweepError::BadInput(format!("merge input {name}: not a summary (JSON: {e})"))
+            })?;
             summaries.push((name, v));
         }
     }
     let merged = merge(&summaries)?;
     let (dir, stem) = match a.out.extension().and_then(|e| e.to_str()) {
         Some("json") => (
-            a.out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf(),
-            a.out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "summary".into()),
+            a.out
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."))
+                .to_path_buf(),
+            a.out
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_else(|| "summary".into()),
         ),
         _ => (a.out.clone(), "summary".to_string()),
     };
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| SweepError::BadInput(format!("flag --out = {}: cannot be created ({e})", a.out.display())))?;
+    std::fs::create_dir_all(&dir).map_err(|e| {
+        SweepError::BadInput(format!(
+            "flag --out = {}: cannot be created ({e})",
+            a.out.display()
+        ))
+    })?;
     let (j, c) = write_summary(&dir, &stem, &merged).map_err(SweepError::Failure)?;
-    eprintln!("dsmc merge: {} points from {} summaries -> {} and {}", merged["rows"].as_array().map_or(0, Vec::len), summaries.len(), j.display(), c.display());
+    eprintln!(
+        "dsmc merge: {} points from {} summaries -> {} and {}",
+        merged["rows"].as_array().map_or(0, Vec::len),
+        summaries.len(),
+        j.display(),
+        c.display()
+    );
     Ok(())
 }

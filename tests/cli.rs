@@ -9,7 +9,11 @@ fn bin() -> Command {
 }
 
 fn run_in(dir: &Path, args: &[&str]) -> Output {
-    bin().current_dir(dir).args(args).output().expect("dsmc runs")
+    bin()
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("dsmc runs")
 }
 
 fn stderr(o: &Output) -> String {
@@ -23,11 +27,18 @@ fn assert_bad(args: &[&str], needles: &[&str]) {
     all.extend_from_slice(&["--out", "out.json", "--quiet"]);
     let o = run_in(dir.path(), &all);
     let msg = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: exit status, stderr: {msg}");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?}: exit status, stderr: {msg}"
+    );
     for n in needles {
         assert!(msg.contains(n), "{args:?}: message {msg:?} lacks {n:?}");
     }
-    let left: Vec<PathBuf> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).collect();
+    let left: Vec<PathBuf> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     assert!(left.is_empty(), "{args:?}: files left behind: {left:?}");
 }
 
@@ -44,37 +55,61 @@ fn bad_flags_exit_2_naming_flag_value_and_range() {
     assert_bad(&["--eps", "NaN"], &["--eps", "NaN"]);
     assert_bad(&["--beta", "inf"], &["--beta", "inf"]);
     assert_bad(&["--mode", "cooling"], &["--mode", "cooling"]);
-    assert_bad(&["--collisions-per-particle", "0"], &["--collisions-per-particle", "0"]);
+    assert_bad(
+        &["--collisions-per-particle", "0"],
+        &["--collisions-per-particle", "0"],
+    );
 }
 
 #[test]
 fn bad_scenes_exit_2_naming_the_field() {
     let bad = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/bad");
     let cases: &[(&str, &[&str])] = &[
-        ("unknown-field.json", &["colisions_per_particle", "unknown field"]),
+        (
+            "unknown-field.json",
+            &["colisions_per_particle", "unknown field"],
+        ),
         ("eps-string.json", &["eps", "invalid type"]),
         ("beta-out-of-range.json", &["beta", "1.5", "[-1, 1]"]),
         ("huge-number.json", &["q"]),
         ("thermostat-in-hcs.json", &["thermostat", "only with"]),
-        ("chi-and-temperature.json", &["thermostat.chi", "thermostat.temperature", "not both"]),
+        (
+            "chi-and-temperature.json",
+            &["thermostat.chi", "thermostat.temperature", "not both"],
+        ),
         ("negative-chi.json", &["thermostat.chi", "-1", "(0, 1e150)"]),
         ("spin-of-smooth.json", &["observables", "spin", "rough"]),
         ("one-particle.json", &["particles", "1", "[2, 2e9]"]),
-        ("tracers-none-with-diffusion.json", &["tracers", "none", "diffusion"]),
-        ("md-box-too-small.json", &["md.box_len", "3", "two diameters"]),
+        (
+            "tracers-none-with-diffusion.json",
+            &["tracers", "none", "diffusion"],
+        ),
+        (
+            "md-box-too-small.json",
+            &["md.box_len", "3", "two diameters"],
+        ),
         ("md-too-dense.json", &["packing", "0.3"]),
-        ("md-packing-above-one-half.json", &["particles", "md.box_len", "sigma", "below 0.5"]),
+        (
+            "md-packing-above-one-half.json",
+            &["particles", "md.box_len", "sigma", "below 0.5"],
+        ),
         ("md-with-density.json", &["density", "box_len"]),
     ];
     for (file, needles) in cases {
         assert_bad(&["--config", bad.join(file).to_str().unwrap()], needles);
     }
-    assert_bad(&["--config", "/nonexistent/scene.json"], &["--config", "/nonexistent/scene.json", "cannot read"]);
+    assert_bad(
+        &["--config", "/nonexistent/scene.json"],
+        &["--config", "/nonexistent/scene.json", "cannot read"],
+    );
 }
 
 #[test]
 fn unwritable_output_path_is_bad_input() {
-    let o = bin().args(["--out", "/nonexistent-dir/r.json", "--quiet"]).output().unwrap();
+    let o = bin()
+        .args(["--out", "/nonexistent-dir/r.json", "--quiet"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--out") && stderr(&o).contains("/nonexistent-dir/r.json"));
 }
@@ -84,29 +119,79 @@ fn a_run_writes_a_result_that_meets_the_contract() {
     let dir = tempfile::tempdir().unwrap();
     let o = run_in(
         dir.path(),
-        &["--mode", "hcs", "--particles", "4000", "--transient", "5", "--collisions-per-particle", "40", "--eps", "-0.2", "--out", "r.json", "--quiet"],
+        &[
+            "--mode",
+            "hcs",
+            "--particles",
+            "4000",
+            "--transient",
+            "5",
+            "--collisions-per-particle",
+            "40",
+            "--eps",
+            "-0.2",
+            "--out",
+            "r.json",
+            "--quiet",
+        ],
     );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(o.stdout.is_empty(), "nothing on stdout with --out");
-    let names: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    assert_eq!(names, vec!["r.json".to_string()], "only the result, no temporary file");
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        vec!["r.json".to_string()],
+        "only the result, no temporary file"
+    );
     let check = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/check-result.py");
     if check.exists() {
-        let c = Command::new("python3").arg(&check).arg(dir.path().join("r.json")).output().unwrap();
-        assert!(c.status.success(), "check-result.py: {}", String::from_utf8_lossy(&c.stdout));
+        let c = Command::new("python3")
+            .arg(&check)
+            .arg(dir.path().join("r.json"))
+            .output()
+            .unwrap();
+        assert!(
+            c.status.success(),
+            "check-result.py: {}",
+            String::from_utf8_lossy(&c.stdout)
+        );
     }
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
     assert_eq!(v["params"]["eps"], -0.2);
-    assert!(v["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("negative normal restitution")));
+    assert!(
+        v["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("negative normal restitution"))
+    );
     assert_eq!(v["params"]["seed"], 1);
     assert_eq!(v["version"], env!("CARGO_PKG_VERSION"));
-    assert_eq!(v["effects"], serde_json::json!(["collisions", "rotation", "tracers", "rescaling"]));
+    assert_eq!(
+        v["effects"],
+        serde_json::json!(["collisions", "rotation", "tracers", "rescaling"])
+    );
 }
 
 #[test]
 fn without_out_the_result_is_the_only_thing_on_stdout() {
-    let o = bin().args(["--particles", "2000", "--transient", "2", "--collisions-per-particle", "20"]).output().unwrap();
+    let o = bin()
+        .args([
+            "--particles",
+            "2000",
+            "--transient",
+            "2",
+            "--collisions-per-particle",
+            "20",
+        ])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON document");
+    let v: serde_json::Value =
+        serde_json::from_slice(&o.stdout).expect("stdout is one JSON document");
     assert_eq!(v["schema"], "dsmc-result/1");
 }

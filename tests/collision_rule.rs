@@ -3,7 +3,7 @@
 //! contact point, and the energy-loss formula; energy conservation for eps = 1, beta = +-1.
 
 use dsmc::model::vec3::{add, cross, dot, norm2, scale, sub};
-use dsmc::model::{collide_rough, collide_smooth, energy_loss, Material};
+use dsmc::model::{Material, collide_rough, collide_smooth, energy_loss};
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -46,8 +46,12 @@ fn materials(r: &mut Xoshiro256PlusPlus) -> Vec<Material> {
     ];
     for _ in 0..50 {
         m.push(
-            Material::new(r.random_range(-1.0..=1.0), r.random_range(-1.0..=1.0), r.random_range(1e-3..=2.0 / 3.0))
-                .unwrap(),
+            Material::new(
+                r.random_range(-1.0..=1.0),
+                r.random_range(-1.0..=1.0),
+                r.random_range(1e-3..=2.0 / 3.0),
+            )
+            .unwrap(),
         );
     }
     m
@@ -75,13 +79,24 @@ fn restitution_momentum_angular_momentum_energy_on_random_inputs() {
             // L_1 = q s_1 + e x v_1 (sphere 1 sits at +e sigma/2), L_2 = q s_2 - e x v_2
             let l1 = |v: V3, s: V3| add(scale(m.q, s), cross(e, v));
             let l2 = |v: V3, s: V3| sub(scale(m.q, s), cross(e, v));
-            assert!(close(l1(a, c), l1(v1, s1), 1e-12), "angular momentum of sphere 1 about the contact");
-            assert!(close(l2(b, d), l2(v2, s2), 1e-12), "angular momentum of sphere 2 about the contact");
+            assert!(
+                close(l1(a, c), l1(v1, s1), 1e-12),
+                "angular momentum of sphere 1 about the contact"
+            );
+            assert!(
+                close(l2(b, d), l2(v2, s2), 1e-12),
+                "angular momentum of sphere 2 about the contact"
+            );
             // energy per unit mass: v^2/2 + q s^2/2 for each sphere
-            let en = |v1: V3, v2: V3, s1: V3, s2: V3| 0.5 * (norm2(v1) + norm2(v2)) + 0.5 * m.q * (norm2(s1) + norm2(s2));
+            let en = |v1: V3, v2: V3, s1: V3, s2: V3| {
+                0.5 * (norm2(v1) + norm2(v2)) + 0.5 * m.q * (norm2(s1) + norm2(s2))
+            };
             let lost = en(v1, v2, s1, s2) - en(a, b, c, d);
             let formula = energy_loss(&m, e, v1, v2, s1, s2);
-            assert!((lost - formula).abs() <= 1e-12 * (1.0 + en(v1, v2, s1, s2)), "energy loss {lost} vs formula {formula}");
+            assert!(
+                (lost - formula).abs() <= 1e-12 * (1.0 + en(v1, v2, s1, s2)),
+                "energy loss {lost} vs formula {formula}"
+            );
             checked += 1;
         }
     }
@@ -98,7 +113,10 @@ fn elastic_smooth_and_perfectly_rough_conserve_energy_to_rounding() {
             let before = norm2(a) + norm2(b) + m.q * (norm2(c) + norm2(d));
             collide_rough(&m, e, &mut a, &mut b, &mut c, &mut d);
             let after = norm2(a) + norm2(b) + m.q * (norm2(c) + norm2(d));
-            assert!((after - before).abs() <= 1e-13 * before, "beta = {beta}: {before} -> {after}");
+            assert!(
+                (after - before).abs() <= 1e-13 * before,
+                "beta = {beta}: {before} -> {after}"
+            );
         }
     }
 }

@@ -8,8 +8,14 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 fn chi2_p(counts: &[u64], expected: &[f64]) -> f64 {
-    let stat: f64 = counts.iter().zip(expected).map(|(&o, &e)| (o as f64 - e).powi(2) / e).sum();
-    1.0 - ChiSquared::new((counts.len() - 1) as f64).unwrap().cdf(stat)
+    let stat: f64 = counts
+        .iter()
+        .zip(expected)
+        .map(|(&o, &e)| (o as f64 - e).powi(2) / e)
+        .sum();
+    1.0 - ChiSquared::new((counts.len() - 1) as f64)
+        .unwrap()
+        .cdf(stat)
 }
 
 #[test]

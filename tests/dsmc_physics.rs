@@ -4,7 +4,7 @@
 
 mod common;
 use common::{assert_agree, assert_close, est, run, scene};
-use dsmc::dsmc::{run_replicas, Control, Drive, DsmcConfig};
+use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
 use dsmc::model::Material;
 
 fn cfg(eps: f64, beta: f64, n: usize, block: usize) -> DsmcConfig {
@@ -37,12 +37,30 @@ fn pair_selection_reproduces_the_maxwellian_collision_frequency() {
     for block in [20_000, 1024] {
         let recs = run_replicas(&cfg(1.0, -1.0, 20_000, block), 2, &Control::default());
         let coll: u64 = recs.iter().map(|r| r.counters.collisions).sum();
-        let tau: f64 = recs.iter().map(|r| r.counters.transient_tau + r.counters.window_tau).sum();
+        let tau: f64 = recs
+            .iter()
+            .map(|r| r.counters.transient_tau + r.counters.window_tau)
+            .sum();
         let per_tau = 2.0 * coll as f64 / (20_000.0 * tau);
         let se = per_tau / (coll as f64).sqrt();
-        let m = dsmc::observe::estimate::Estimate { mean: per_tau, stderr: se, samples: coll as usize };
-        assert_close(&format!("collisions per particle per tau, block {block}"), m, 1.0, 4.0, 0.0);
-        assert_eq!(recs.iter().map(|r| r.counters.majorant_violations).sum::<u64>(), 0);
+        let m = dsmc::observe::estimate::Estimate {
+            mean: per_tau,
+            stderr: se,
+            samples: coll as usize,
+        };
+        assert_close(
+            &format!("collisions per particle per tau, block {block}"),
+            m,
+            1.0,
+            4.0,
+            0.0,
+        );
+        assert_eq!(
+            recs.iter()
+                .map(|r| r.counters.majorant_violations)
+                .sum::<u64>(),
+            0
+        );
     }
 }
 
@@ -50,20 +68,37 @@ fn pair_selection_reproduces_the_maxwellian_collision_frequency() {
 fn elastic_smooth_gas_stays_maxwellian() {
     // a20 of N Maxwellian velocities normalised by their own temperature has mean
     // 1/(1 + 2/(3N)) - 1 = -2/(3N) (exact for independent Gaussians); 3 stderr.
-    let s = scene(r#"{"eps": 1.0, "beta": -1.0, "particles": 20000, "transient": 5, "collisions_per_particle": 200, "replicas": 2, "observables": []}"#);
+    let s = scene(
+        r#"{"eps": 1.0, "beta": -1.0, "particles": 20000, "transient": 5, "collisions_per_particle": 200, "replicas": 2, "observables": []}"#,
+    );
     let recs = run(&s);
     let n = 20_000.0;
-    assert_close("a20 of the elastic smooth gas", est(&recs, |b| Some(b.a20)), -2.0 / (3.0 * n), 3.0, 0.0);
+    assert_close(
+        "a20 of the elastic smooth gas",
+        est(&recs, |b| Some(b.a20)),
+        -2.0 / (3.0 * n),
+        3.0,
+        0.0,
+    );
 }
 
 #[test]
 fn elastic_rough_gas_relaxes_to_equipartition() {
     // Pidduck's gas (eps = beta = 1): equipartition r = 1 and a Maxwellian (PHYSICS.md),
     // reached from r(0) = 0.25; 3 stderr each.
-    let s = scene(r#"{"eps": 1.0, "beta": 1.0, "particles": 20000, "r0": 0.25, "transient": 20, "collisions_per_particle": 200, "replicas": 2, "observables": ["spin", "spin_cumulants"]}"#);
+    let s = scene(
+        r#"{"eps": 1.0, "beta": 1.0, "particles": 20000, "r0": 0.25, "transient": 20, "collisions_per_particle": 200, "replicas": 2, "observables": ["spin", "spin_cumulants"]}"#,
+    );
     let recs = run(&s);
     assert_close("r", est(&recs, |b| b.r), 1.0, 3.0, 0.0);
-    for (name, f) in [("a20", (|b: &dsmc::observe::Batch| Some(b.a20)) as fn(&_) -> _), ("a02", |b| b.a02), ("a11", |b| b.a11)] {
+    for (name, f) in [
+        (
+            "a20",
+            (|b: &dsmc::observe::Batch| Some(b.a20)) as fn(&_) -> _,
+        ),
+        ("a02", |b| b.a02),
+        ("a11", |b| b.a11),
+    ] {
         assert_close(name, est(&recs, f), 0.0, 3.0, 2.0 / (3.0 * 20_000.0));
     }
 }
@@ -75,14 +110,22 @@ fn smooth_spheres_eps_08_a2_and_cooling_rate() {
     // (PHYSICS.md), so the allowance is 15 % of |a2| on top of 3 stderr.
     // Cooling rate: zeta* = (1-eps^2)/4 (1 + 3 a2/16) (eq:psi_tr at eta = 0) with the measured
     // a2; the formula is linear in a2, so its own error is O(a2^2) ~ 2e-4 relative: 3 stderr + 0.1 %.
-    let s = scene(r#"{"eps": 0.8, "beta": -1.0, "particles": 50000, "transient": 30, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#);
+    let s = scene(
+        r#"{"eps": 0.8, "beta": -1.0, "particles": 50000, "transient": 30, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#,
+    );
     let recs = run(&s);
     let e = 0.8f64;
     let vne = 16.0 * (1.0 - e) * (1.0 - 2.0 * e * e) / (81.0 - 17.0 * e + 30.0 * e * e * (1.0 - e));
     let a2 = est(&recs, |b| Some(b.a20));
     assert_close("a2 (vs van Noije-Ernst)", a2, vne, 3.0, 0.15 * vne.abs());
     let zeta = (1.0 - e * e) / 4.0 * (1.0 + 3.0 * a2.mean / 16.0);
-    assert_close("zeta* (vs eq:psi_tr with measured a2)", est(&recs, |b| Some(b.zeta_star)), zeta, 3.0, 1e-3 * zeta);
+    assert_close(
+        "zeta* (vs eq:psi_tr with measured a2)",
+        est(&recs, |b| Some(b.zeta_star)),
+        zeta,
+        3.0,
+        1e-3 * zeta,
+    );
 }
 
 fn r_maxwell_hcs(eps: f64, beta: f64, q: f64) -> f64 {
@@ -96,14 +139,21 @@ fn r_maxwell_hcs(eps: f64, beta: f64, q: f64) -> f64 {
 fn paper_point_r_near_maxwell_and_d_with_small_error() {
     // eps = beta = 0.9, q = 0.4 (the default scene, shortened): r within 3 % of the Maxwell
     // value of eq:r_steady (issue 2), and D/D_E with a relative stderr below 1.5 %.
-    let s = scene(r#"{"particles": 50000, "transient": 30, "collisions_per_particle": 100, "replicas": 2}"#);
+    let s = scene(
+        r#"{"particles": 50000, "transient": 30, "collisions_per_particle": 100, "replicas": 2}"#,
+    );
     let recs = run(&s);
     let r = est(&recs, |b| b.r);
     let rm = r_maxwell_hcs(0.9, 0.9, 0.4);
     println!("r = {:.5} +- {:.5}, Maxwell {rm:.5}", r.mean, r.stderr);
     assert!((r.mean / rm - 1.0).abs() < 0.03);
     let d = est(&recs, |b| b.d_over_de);
-    println!("D/D_E = {:.5} +- {:.5} ({:.3} %)", d.mean, d.stderr, 100.0 * d.rel());
+    println!(
+        "D/D_E = {:.5} +- {:.5} ({:.3} %)",
+        d.mean,
+        d.stderr,
+        100.0 * d.rel()
+    );
     assert!(d.rel() < 0.015);
 }
 
@@ -113,11 +163,15 @@ fn halving_the_step_does_not_move_d() {
     // exact in continuous time; the step only sets how long blocks live. Halving it at the
     // default scene must move D/D_E by less than 3 combined stderr, with stderr <= 0.5 % so that
     // a 2 % bias would fail.
-    let base = r#""particles": 50000, "transient": 30, "collisions_per_particle": 150, "replicas": 2"#;
+    let base =
+        r#""particles": 50000, "transient": 30, "collisions_per_particle": 150, "replicas": 2"#;
     let a = run(&scene(&format!("{{{base}, \"dtau\": 1.0}}")));
     let b = run(&scene(&format!("{{{base}, \"dtau\": 0.5, \"seed\": 2}}")));
     let (da, db) = (est(&a, |x| x.d_over_de), est(&b, |x| x.d_over_de));
-    assert!(da.rel() <= 0.005 && db.rel() <= 0.005, "errors small enough to see a 2 % bias");
+    assert!(
+        da.rel() <= 0.005 && db.rel() <= 0.005,
+        "errors small enough to see a 2 % bias"
+    );
     assert!(0.02 * da.mean > 3.0 * (da.stderr.powi(2) + db.stderr.powi(2)).sqrt());
     assert_agree("D/D_E, dtau 1 vs 0.5", da, db, 3.0);
 }
@@ -127,13 +181,31 @@ fn cache_blocks_sample_the_same_collision_integral_as_the_whole_gas() {
     // The proof that blocks are unbiased: the same gas as one block (exact Kac process of all
     // N particles) and as 16 blocks of 1024 gives the same r, a20, zeta* and D/D_E within 3
     // combined stderr, at eps = 0.9, beta = 0.9 (where spins and velocities are coupled).
-    let base = r#""particles": 16384, "transient": 30, "collisions_per_particle": 300, "replicas": 2"#;
+    let base =
+        r#""particles": 16384, "transient": 30, "collisions_per_particle": 300, "replicas": 2"#;
     let one = run(&scene(&format!("{{{base}, \"block_size\": 16384}}")));
-    let many = run(&scene(&format!("{{{base}, \"block_size\": 1024, \"seed\": 5}}")));
+    let many = run(&scene(&format!(
+        "{{{base}, \"block_size\": 1024, \"seed\": 5}}"
+    )));
     assert_agree("r", est(&one, |b| b.r), est(&many, |b| b.r), 3.0);
-    assert_agree("a20", est(&one, |b| Some(b.a20)), est(&many, |b| Some(b.a20)), 3.0);
-    assert_agree("zeta*", est(&one, |b| Some(b.zeta_star)), est(&many, |b| Some(b.zeta_star)), 3.0);
-    assert_agree("D/D_E", est(&one, |b| b.d_over_de), est(&many, |b| b.d_over_de), 3.0);
+    assert_agree(
+        "a20",
+        est(&one, |b| Some(b.a20)),
+        est(&many, |b| Some(b.a20)),
+        3.0,
+    );
+    assert_agree(
+        "zeta*",
+        est(&one, |b| Some(b.zeta_star)),
+        est(&many, |b| Some(b.zeta_star)),
+        3.0,
+    );
+    assert_agree(
+        "D/D_E",
+        est(&one, |b| b.d_over_de),
+        est(&many, |b| b.d_over_de),
+        3.0,
+    );
 }
 
 #[test]
@@ -143,10 +215,17 @@ fn elastic_smooth_self_diffusion_lies_two_per_cent_above_the_first_approximation
     // Boltzmann-Lorentz equation of the theory engine, 59/58 = 1.01724 (a deterministic
     // calculation, independent of the simulation; its truncation error is far below 0.2 %).
     // The run must exclude 1 by more than 5 stderr and agree with 59/58 within 3 stderr.
-    let s = scene(r#"{"eps": 1.0, "beta": -1.0, "particles": 50000, "transient": 10, "collisions_per_particle": 200, "replicas": 2}"#);
+    let s = scene(
+        r#"{"eps": 1.0, "beta": -1.0, "particles": 50000, "transient": 10, "collisions_per_particle": 200, "replicas": 2}"#,
+    );
     let recs = run(&s);
     let d = est(&recs, |b| b.d_over_de);
-    assert!((d.mean - 1.0) > 5.0 * d.stderr, "D/D_E = {} +- {} is not above 1", d.mean, d.stderr);
+    assert!(
+        (d.mean - 1.0) > 5.0 * d.stderr,
+        "D/D_E = {} +- {} is not above 1",
+        d.mean,
+        d.stderr
+    );
     let th = dsmc::theory::block(dsmc::theory::TheoryMode::Hcs, 1.0, -1.0, 0.4, None);
     let g = th["D_over_DE_galerkin"].as_f64().unwrap();
     assert!((g - 59.0 / 58.0).abs() < 1e-9, "Galerkin value {g}");
@@ -175,9 +254,20 @@ fn same_seed_same_result_whatever_the_thread_count() {
 fn smooth_spheres_eps_09_a2_against_an_independent_dsmc() {
     // PHYSICS.md: an independent DSMC of the HCS at eps = 0.9 gave a2 = -0.0157(3); 3 combined
     // stderr (its 0.0003 and ours).
-    let s = scene(r#"{"eps": 0.9, "beta": -1.0, "particles": 50000, "transient": 40, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#);
+    let s = scene(
+        r#"{"eps": 0.9, "beta": -1.0, "particles": 50000, "transient": 40, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#,
+    );
     let recs = run(&s);
     let a2 = est(&recs, |b| Some(b.a20));
-    let combined = dsmc::observe::estimate::Estimate { stderr: (a2.stderr.powi(2) + 0.0003f64.powi(2)).sqrt(), ..a2 };
-    assert_close("a2 at eps = 0.9 vs independent DSMC", combined, -0.0157, 3.0, 0.0);
+    let combined = dsmc::observe::estimate::Estimate {
+        stderr: (a2.stderr.powi(2) + 0.0003f64.powi(2)).sqrt(),
+        ..a2
+    };
+    assert_close(
+        "a2 at eps = 0.9 vs independent DSMC",
+        combined,
+        -0.0157,
+        3.0,
+        0.0,
+    );
 }

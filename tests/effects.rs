@@ -18,7 +18,11 @@ fn records(text: &str) -> (Vec<ReplicaRecord>, Vec<&'static str>) {
 /// The translational part of a record: what smooth spheres' spins cannot influence.
 fn translational(recs: &[ReplicaRecord]) -> Vec<(f64, f64, f64, f64, Option<f64>)> {
     recs.iter()
-        .flat_map(|r| r.batches.iter().map(|b| (b.tau_len, b.t, b.a20, b.zeta_star, b.d_over_de)))
+        .flat_map(|r| {
+            r.batches
+                .iter()
+                .map(|b| (b.tau_len, b.t, b.a20, b.zeta_star, b.d_over_de))
+        })
         .collect()
 }
 
@@ -29,8 +33,13 @@ fn smooth_spheres_without_spins_are_bit_identical_to_smooth_spheres_carrying_the
     let (on, eff_on) = records(&format!("{{{base}, \"force_spin\": true}}"));
     assert!(!eff_off.contains(&"rotation") && eff_on.contains(&"rotation"));
     assert_eq!(translational(&off), translational(&on));
-    assert_eq!(off.iter().map(|r| r.counters).collect::<Vec<_>>(), on.iter().map(|r| r.counters).collect::<Vec<_>>());
-    assert!(off[0].batches.iter().all(|b| b.r.is_none()) && on[0].batches.iter().all(|b| b.r.is_some()));
+    assert_eq!(
+        off.iter().map(|r| r.counters).collect::<Vec<_>>(),
+        on.iter().map(|r| r.counters).collect::<Vec<_>>()
+    );
+    assert!(
+        off[0].batches.iter().all(|b| b.r.is_none()) && on[0].batches.iter().all(|b| b.r.is_some())
+    );
 }
 
 #[test]
@@ -66,7 +75,9 @@ fn every_scene_in_configs_parses_and_runs_a_short_version_of_itself() {
         let text = std::fs::read_to_string(&path).unwrap();
         let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
         assert!(
-            v["description"].as_str().is_some_and(|d| !d.is_empty() && !d.contains('\n')),
+            v["description"]
+                .as_str()
+                .is_some_and(|d| !d.is_empty() && !d.contains('\n')),
             "{}: a one-line description",
             path.display()
         );
@@ -75,16 +86,23 @@ fn every_scene_in_configs_parses_and_runs_a_short_version_of_itself() {
         if short.contains_key("sweep") {
             short.remove("sweep");
         }
-        short.insert("particles".into(), serde_json::json!(if md { 500 } else { 3000 }));
+        short.insert(
+            "particles".into(),
+            serde_json::json!(if md { 500 } else { 3000 }),
+        );
         short.insert("transient".into(), serde_json::json!(2));
-        short.insert("collisions_per_particle".into(), serde_json::json!(if md { 4 } else { 10 }));
+        short.insert(
+            "collisions_per_particle".into(),
+            serde_json::json!(if md { 4 } else { 10 }),
+        );
         short.insert("batch".into(), serde_json::json!(2));
         short.insert("replicas".into(), serde_json::json!(1));
         if md {
             short.insert("md".into(), serde_json::json!({"box_len": 60.0}));
         }
         let s = scene(&serde_json::to_string(&v).unwrap());
-        let out = dsmc::run::run(&s, &Control::default()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let out = dsmc::run::run(&s, &Control::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let result = dsmc::report::result(&s, &out, &[]);
         assert_eq!(result["complete"], true, "{}", path.display());
         n += 1;

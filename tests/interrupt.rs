@@ -6,11 +6,21 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const ARGS: &[&str] = &["--particles", "40000", "--transient", "10", "--collisions-per-particle", "400", "--quiet"];
+const ARGS: &[&str] = &[
+    "--particles",
+    "40000",
+    "--transient",
+    "10",
+    "--collisions-per-particle",
+    "400",
+    "--quiet",
+];
 
 fn dsmc(dir: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_dsmc"));
-    c.current_dir(dir).stdout(Stdio::null()).stderr(Stdio::piped());
+    c.current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
     c
 }
 
@@ -23,24 +33,49 @@ fn json(path: &Path) -> serde_json::Value {
 fn interrupted_run(dir: &Path, signal: &str) -> i32 {
     let mut child = dsmc(dir)
         .args(ARGS)
-        .args(["--checkpoint", "ck.bin", "--checkpoint-every-s", "0", "--out", "stopped.json"])
+        .args([
+            "--checkpoint",
+            "ck.bin",
+            "--checkpoint-every-s",
+            "0",
+            "--out",
+            "stopped.json",
+        ])
         .spawn()
         .unwrap();
     let t0 = Instant::now();
     while !dir.join("ck.bin").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint written");
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no checkpoint written"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(150));
-    let ok = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap().success();
+    let ok = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
     assert!(ok, "kill {signal}");
     child.wait().unwrap().code().unwrap_or(-1)
 }
 
 /// The parts of a result that the physics determines (not timing, not the command line).
 fn physics(v: &serde_json::Value) -> String {
-    let keep = ["measured", "series", "window", "scaling_state", "theory", "params", "effects"];
-    let o: serde_json::Map<String, serde_json::Value> = keep.iter().map(|k| (k.to_string(), v[*k].clone())).collect();
+    let keep = [
+        "measured",
+        "series",
+        "window",
+        "scaling_state",
+        "theory",
+        "params",
+        "effects",
+    ];
+    let o: serde_json::Map<String, serde_json::Value> = keep
+        .iter()
+        .map(|k| (k.to_string(), v[*k].clone()))
+        .collect();
     serde_json::to_string(&o).unwrap()
 }
 
@@ -54,17 +89,45 @@ fn sigterm_writes_an_incomplete_result_and_resume_gives_the_uninterrupted_result
     assert_eq!(stopped["complete"], false);
     assert!(stopped["incomplete"].to_string().contains("interrupted"));
     assert!(!d.join(".stopped.json.tmp").exists());
-    let names: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    assert!(names.iter().all(|n| !n.ends_with(".tmp")), "no temporary files left: {names:?}");
+    let names: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(
+        names.iter().all(|n| !n.ends_with(".tmp")),
+        "no temporary files left: {names:?}"
+    );
 
-    let o = dsmc(d).args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"]).output().unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = dsmc(d).args(ARGS).args(["--out", "straight.json"]).output().unwrap();
+    let o = dsmc(d)
+        .args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = dsmc(d)
+        .args(ARGS)
+        .args(["--out", "straight.json"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(0));
-    let (resumed, straight) = (json(&d.join("resumed.json")), json(&d.join("straight.json")));
+    let (resumed, straight) = (
+        json(&d.join("resumed.json")),
+        json(&d.join("straight.json")),
+    );
     assert_eq!(resumed["complete"], true);
-    assert_eq!(physics(&resumed), physics(&straight), "resume continues the same trajectory");
-    assert_eq!(resumed["performance"]["collisions"], straight["performance"]["collisions"]);
+    assert_eq!(
+        physics(&resumed),
+        physics(&straight),
+        "resume continues the same trajectory"
+    );
+    assert_eq!(
+        resumed["performance"]["collisions"],
+        straight["performance"]["collisions"]
+    );
 }
 
 #[test]
@@ -81,10 +144,16 @@ fn sigint_writes_an_incomplete_result_atomically() {
 fn resume_refuses_scene_flags_and_bad_files() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("junk.bin"), b"not a checkpoint").unwrap();
-    let o = dsmc(dir.path()).args(["--resume", "junk.bin", "--quiet"]).output().unwrap();
+    let o = dsmc(dir.path())
+        .args(["--resume", "junk.bin", "--quiet"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
-    let o = dsmc(dir.path()).args(["--resume", "junk.bin", "--eps", "0.5", "--quiet"]).output().unwrap();
+    let o = dsmc(dir.path())
+        .args(["--resume", "junk.bin", "--eps", "0.5", "--quiet"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--eps"));
 }

@@ -3,7 +3,7 @@
 //! hangs whatever happens.
 
 use dsmc::dsmc::Control;
-use dsmc::md::{run_md_from_state, run_md_with_extras, MdConfig, MdError, MdState};
+use dsmc::md::{MdConfig, MdError, MdState, run_md_from_state, run_md_with_extras};
 use dsmc::model::Material;
 use std::time::Instant;
 
@@ -46,7 +46,11 @@ fn three_body_cascade_with_tc_ends() {
     // run must end one way or the other, quickly
     let start = Instant::now();
     let r = three_on_a_line(None);
-    println!("with TC: {:?}", r.as_ref().map(|rec| (rec.counters.collisions, rec.incomplete.clone())));
+    println!(
+        "with TC: {:?}",
+        r.as_ref()
+            .map(|rec| (rec.counters.collisions, rec.incomplete.clone()))
+    );
     assert!(matches!(r, Ok(_) | Err(MdError::Collapse { .. })), "{r:?}");
     assert!(start.elapsed().as_secs_f64() < 5.0);
 }
@@ -85,7 +89,10 @@ fn dense_very_inelastic_gas_never_hangs() {
             None => {
                 let (_, ex) = res.expect("TC model on: the run completes");
                 assert!(ex.stats.tc_collisions > 0);
-                assert!(!ex.homogeneity.homogeneous, "eps = 0.1 at phi = 0.25 clusters");
+                assert!(
+                    !ex.homogeneity.homogeneous,
+                    "eps = 0.1 at phi = 0.25 clusters"
+                );
             }
             // without it, the collapse is caught
             Some(_) => assert!(matches!(res, Err(MdError::Collapse { .. })), "{res:?}"),

@@ -3,7 +3,7 @@
 //! once per batch), while r stays in its scaling state and the gas stays homogeneous.
 
 use dsmc::dsmc::Control;
-use dsmc::md::{run_md_with_extras, MdConfig};
+use dsmc::md::{MdConfig, run_md_with_extras};
 use dsmc::model::Material;
 use std::time::Instant;
 
@@ -24,7 +24,15 @@ fn thousand_collisions_per_particle_of_deep_cooling() {
     println!(
         "{:.0} collisions per particle in {secs:.2} s ({speed:.3e} collisions/s, events {:?}); \
          log10(T/T0) = {:.1} at tau = {:.0}; homogeneity {:?}",
-        rec.counters.window_collisions_pp, ex.stats, last.log10_t, last.tau, (ex.homogeneity.homogeneous, ex.homogeneity.structure_kmin, ex.homogeneity.cell_variance)
+        rec.counters.window_collisions_pp,
+        ex.stats,
+        last.log10_t,
+        last.tau,
+        (
+            ex.homogeneity.homogeneous,
+            ex.homogeneity.structure_kmin,
+            ex.homogeneity.cell_variance
+        )
     );
     assert!(rec.incomplete.is_none());
     assert!(rec.counters.window_collisions_pp >= 1000.0);

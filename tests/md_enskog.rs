@@ -7,7 +7,7 @@
 //! allowance on top of 3 standard errors is therefore 1 %.
 
 use dsmc::dsmc::Control;
-use dsmc::md::{run_md, MdConfig};
+use dsmc::md::{MdConfig, run_md};
 use dsmc::model::Material;
 
 #[test]
@@ -35,5 +35,8 @@ fn elastic_collision_frequency_matches_enskog() {
         "phi = {phi}, CS g2 = {:.4}: MD collisions per particle per tau = {mean:.4} +- {se:.4} (Enskog-CS: 1), runs {ratios:?}",
         cfg.g2()
     );
-    assert!((mean - 1.0).abs() < 3.0 * se + 0.01, "collision frequency / Enskog = {mean} +- {se}");
+    assert!(
+        (mean - 1.0).abs() < 3.0 * se + 0.01,
+        "collision frequency / Enskog = {mean} +- {se}"
+    );
 }

@@ -2,7 +2,7 @@
 //! spheres ever overlap; bad input is refused with the offending field named.
 
 use dsmc::dsmc::Control;
-use dsmc::md::{random_state, run_md, Engine, MdConfig, MdError, MdState};
+use dsmc::md::{Engine, MdConfig, MdError, MdState, random_state, run_md};
 use dsmc::model::Material;
 
 /// A small dense box (phi = 0.2): many collisions per cell crossing, so 1e6 collisions are quick.
@@ -39,7 +39,10 @@ fn elastic(beta: f64) {
     );
     assert!(drift < 1e-9, "energy drift {drift:e}");
     assert!(dp < 1e-12, "momentum change {dp:e}");
-    assert!(dmin > cfg.sigma * (1.0 - 1e-9), "overlap: closest pair at {dmin}");
+    assert!(
+        dmin > cfg.sigma * (1.0 - 1e-9),
+        "overlap: closest pair at {dmin}"
+    );
 }
 
 #[test]
@@ -73,7 +76,10 @@ fn inelastic_rough_never_overlaps_and_keeps_momentum() {
     let (_, _, dmin) = eng.closest_pair().unwrap();
     let dp = (0..3).map(|k| (p1[k] - p0[k]).abs()).fold(0.0, f64::max) / cfg.particles as f64;
     println!("eps 0.8 beta 0.5: closest pair {dmin:.15}, momentum change {dp:.2e}, e0 {e0}");
-    assert!(dmin > cfg.sigma * (1.0 - 1e-9), "overlap: closest pair at {dmin}");
+    assert!(
+        dmin > cfg.sigma * (1.0 - 1e-9),
+        "overlap: closest pair at {dmin}"
+    );
     // rescaling multiplies the (round-off) momentum too; it stays at round-off level
     assert!(dp < 1e-10, "momentum change {dp:e}");
 }
@@ -88,7 +94,11 @@ fn run_md_elastic_keeps_temperature_and_spacing() {
     // T and R exchange energy in a rough gas; T + R (= 2 T0 initially) is what is kept
     for p in &rec.series {
         let total = 10f64.powf(p.log10_t) + 10f64.powf(p.log10_r_temp.unwrap());
-        assert!((total - 2.0).abs() < 1e-10, "elastic gas changed T + R: {total} at tau {}", p.tau);
+        assert!(
+            (total - 2.0).abs() < 1e-10,
+            "elastic gas changed T + R: {total} at tau {}",
+            p.tau
+        );
     }
     assert!(rec.batches.len() >= 3);
     assert!(rec.incomplete.is_none());

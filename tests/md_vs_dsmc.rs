@@ -9,11 +9,11 @@
 //! D/D_E gets 3 %; `r` is a one-particle average, barely touched by correlations: 1 %.
 //! Errors are pooled batch means (batches of 10 tau are nearly independent).
 
-use dsmc::dsmc::{run_replicas, Control, DsmcConfig};
-use dsmc::md::{run_md_runs_with_extras, MdConfig};
+use dsmc::dsmc::{Control, DsmcConfig, run_replicas};
+use dsmc::md::{MdConfig, run_md_runs_with_extras};
 use dsmc::model::Material;
-use dsmc::observe::estimate::estimate;
 use dsmc::observe::Batch;
+use dsmc::observe::estimate::estimate;
 
 #[test]
 fn md_and_dsmc_agree_on_r_and_diffusion() {
@@ -26,7 +26,11 @@ fn md_and_dsmc_agree_on_r_and_diffusion() {
     let runs = run_md_runs_with_extras(&md, 1, &ctl).unwrap();
     let md_secs = t0.elapsed().as_secs_f64();
     for (_, ex) in &runs {
-        assert!(ex.homogeneity.homogeneous, "MD gas not homogeneous: {:?}", ex.homogeneity.structure_kmin);
+        assert!(
+            ex.homogeneity.homogeneous,
+            "MD gas not homogeneous: {:?}",
+            ex.homogeneity.structure_kmin
+        );
     }
     let md_recs: Vec<_> = runs.into_iter().map(|(r, _)| r).collect();
 
@@ -41,16 +45,39 @@ fn md_and_dsmc_agree_on_r_and_diffusion() {
 
     let r = |b: &Batch| b.r;
     let d = |b: &Batch| b.d_over_de;
-    let (mr, dr) = (estimate(&md_recs, r).unwrap(), estimate(&ds_recs, r).unwrap());
-    let (md_d, ds_d) = (estimate(&md_recs, d).unwrap(), estimate(&ds_recs, d).unwrap());
-    let (mz, dz) = (estimate(&md_recs, |b| Some(b.zeta_star)).unwrap(), estimate(&ds_recs, |b| Some(b.zeta_star)).unwrap());
-    println!("MD ({md_secs:.1} s): r = {:.4} +- {:.4}, D/D_E = {:.4} +- {:.4}, zeta* = {:.4} +- {:.4} ({} batches)",
-        mr.mean, mr.stderr, md_d.mean, md_d.stderr, mz.mean, mz.stderr, md_d.samples);
-    println!("DSMC ({ds_secs:.1} s): r = {:.4} +- {:.4}, D/D_E = {:.4} +- {:.4}, zeta* = {:.4} +- {:.4} ({} batches)",
-        dr.mean, dr.stderr, ds_d.mean, ds_d.stderr, dz.mean, dz.stderr, ds_d.samples);
+    let (mr, dr) = (
+        estimate(&md_recs, r).unwrap(),
+        estimate(&ds_recs, r).unwrap(),
+    );
+    let (md_d, ds_d) = (
+        estimate(&md_recs, d).unwrap(),
+        estimate(&ds_recs, d).unwrap(),
+    );
+    let (mz, dz) = (
+        estimate(&md_recs, |b| Some(b.zeta_star)).unwrap(),
+        estimate(&ds_recs, |b| Some(b.zeta_star)).unwrap(),
+    );
+    println!(
+        "MD ({md_secs:.1} s): r = {:.4} +- {:.4}, D/D_E = {:.4} +- {:.4}, zeta* = {:.4} +- {:.4} ({} batches)",
+        mr.mean, mr.stderr, md_d.mean, md_d.stderr, mz.mean, mz.stderr, md_d.samples
+    );
+    println!(
+        "DSMC ({ds_secs:.1} s): r = {:.4} +- {:.4}, D/D_E = {:.4} +- {:.4}, zeta* = {:.4} +- {:.4} ({} batches)",
+        dr.mean, dr.stderr, ds_d.mean, ds_d.stderr, dz.mean, dz.stderr, ds_d.samples
+    );
     let combined = |a: f64, b: f64| (a * a + b * b).sqrt();
     let tol_r = 3.0 * combined(mr.stderr, dr.stderr) + 0.01 * dr.mean;
     let tol_d = 3.0 * combined(md_d.stderr, ds_d.stderr) + 0.03 * ds_d.mean;
-    assert!((mr.mean - dr.mean).abs() < tol_r, "r: MD {} DSMC {} (tolerance {tol_r})", mr.mean, dr.mean);
-    assert!((md_d.mean - ds_d.mean).abs() < tol_d, "D/D_E: MD {} DSMC {} (tolerance {tol_d})", md_d.mean, ds_d.mean);
+    assert!(
+        (mr.mean - dr.mean).abs() < tol_r,
+        "r: MD {} DSMC {} (tolerance {tol_r})",
+        mr.mean,
+        dr.mean
+    );
+    assert!(
+        (md_d.mean - ds_d.mean).abs() < tol_d,
+        "D/D_E: MD {} DSMC {} (tolerance {tol_d})",
+        md_d.mean,
+        ds_d.mean
+    );
 }

@@ -1,13 +1,23 @@
 //! One regression test per fixed bug.
 
-use dsmc::dsmc::{collide_block, BlockView, CollisionStats};
-use dsmc::model::{sample_contact_direction, Material};
+use dsmc::dsmc::{BlockView, CollisionStats, collide_block};
+use dsmc::model::{Material, sample_contact_direction};
 use rand::SeedableRng;
 
 fn block_step_on(v: [Vec<f64>; 3], dt: f64) -> CollisionStats {
     let [mut a, mut b, mut c] = v;
-    let (mut e0, mut e1, mut e2, mut e3, mut e4, mut e5, mut e6, mut e7, mut e8, mut e9) =
-        (vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![], vec![]);
+    let (mut e0, mut e1, mut e2, mut e3, mut e4, mut e5, mut e6, mut e7, mut e8, mut e9) = (
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+        vec![],
+    );
     let mut view = BlockView {
         v: [&mut a, &mut b, &mut c],
         s: [&mut e0, &mut e1, &mut e2],
@@ -15,11 +25,24 @@ fn block_step_on(v: [Vec<f64>; 3], dt: f64) -> CollisionStats {
         p: [&mut e6, &mut e7, &mut e8],
         t: &mut e9,
     };
-    let s2 = view.v.iter().map(|x| x.iter().map(|y| y * y).sum::<f64>()).sum();
-    let vmax2 = (0..view.len()).map(|i| (0..3).map(|k| view.v[k][i].powi(2)).sum::<f64>()).fold(0.0, f64::max);
+    let s2 = view
+        .v
+        .iter()
+        .map(|x| x.iter().map(|y| y * y).sum::<f64>())
+        .sum();
+    let vmax2 = (0..view.len())
+        .map(|i| (0..3).map(|k| view.v[k][i].powi(2)).sum::<f64>())
+        .fold(0.0, f64::max);
     let mut rng = dsmc::rng::Rng::seed_from_u64(1);
     let mat = Material::new(0.9, -1.0, 0.4).unwrap();
-    collide_block::<false, false>(&mat, &mut view, dsmc::dsmc::BlockStart { s2, vmax2 }, dt, 8, &mut rng)
+    collide_block::<false, false>(
+        &mat,
+        &mut view,
+        dsmc::dsmc::BlockStart { s2, vmax2 },
+        dt,
+        8,
+        &mut rng,
+    )
 }
 
 #[test]

@@ -4,22 +4,57 @@
 
 use dsmc::scene::{Scene, SceneFile};
 use proptest::prelude::*;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 use std::collections::BTreeMap;
 
 const FIELDS: &[&str] = &[
-    "description", "mode", "method", "eps", "beta", "q", "particles", "collisions_per_particle", "transient",
-    "replicas", "seed", "threads", "dtau", "block_size", "batch", "r0", "temperature0", "mass", "sigma",
-    "density", "observables", "tracers", "thermostat", "md", "force_spin", "series_points", "start",
+    "description",
+    "mode",
+    "method",
+    "eps",
+    "beta",
+    "q",
+    "particles",
+    "collisions_per_particle",
+    "transient",
+    "replicas",
+    "seed",
+    "threads",
+    "dtau",
+    "block_size",
+    "batch",
+    "r0",
+    "temperature0",
+    "mass",
+    "sigma",
+    "density",
+    "observables",
+    "tracers",
+    "thermostat",
+    "md",
+    "force_spin",
+    "series_points",
+    "start",
 ];
 
 fn arb_number() -> impl Strategy<Value = Value> {
     prop_oneof![
-        any::<f64>().prop_filter("JSON numbers are finite", |x| x.is_finite()).prop_map(|x| json!(x)),
+        any::<f64>()
+            .prop_filter("JSON numbers are finite", |x| x.is_finite())
+            .prop_map(|x| json!(x)),
         any::<i64>().prop_map(|x| json!(x)),
         any::<u64>().prop_map(|x| json!(x)),
-        prop_oneof![Just(0.0), Just(-0.0), Just(1.0), Just(-1.0), Just(2.0 / 3.0), Just(1e308), Just(-1e308), Just(5e-324)]
-            .prop_map(|x| json!(x)),
+        prop_oneof![
+            Just(0.0),
+            Just(-0.0),
+            Just(1.0),
+            Just(-1.0),
+            Just(2.0 / 3.0),
+            Just(1e308),
+            Just(-1e308),
+            Just(5e-324)
+        ]
+        .prop_map(|x| json!(x)),
     ]
 }
 
@@ -29,25 +64,47 @@ fn arb_json() -> impl Strategy<Value = Value> {
         any::<bool>().prop_map(Value::Bool),
         arb_number(),
         "[a-z_ ]{0,12}".prop_map(Value::String),
-        prop_oneof![Just("hcs"), Just("thermostat"), Just("md"), Just("dsmc"), Just("spin"), Just("gas"), Just("none"), Just("NaN")]
-            .prop_map(|s| Value::String(s.into())),
+        prop_oneof![
+            Just("hcs"),
+            Just("thermostat"),
+            Just("md"),
+            Just("dsmc"),
+            Just("spin"),
+            Just("gas"),
+            Just("none"),
+            Just("NaN")
+        ]
+        .prop_map(|s| Value::String(s.into())),
     ];
     leaf.prop_recursive(3, 24, 6, |inner| {
         prop_oneof![
             prop::collection::vec(inner.clone(), 0..4).prop_map(Value::Array),
-            prop::collection::vec((prop::sample::select(FIELDS).prop_map(String::from), inner.clone()), 0..6)
+            prop::collection::vec(
+                (
+                    prop::sample::select(FIELDS).prop_map(String::from),
+                    inner.clone()
+                ),
+                0..6
+            )
+            .prop_map(|kv| Value::Object(kv.into_iter().collect())),
+            prop::collection::vec(("[a-z]{1,8}", inner), 0..3)
                 .prop_map(|kv| Value::Object(kv.into_iter().collect())),
-            prop::collection::vec(("[a-z]{1,8}", inner), 0..3).prop_map(|kv| Value::Object(kv.into_iter().collect())),
         ]
     })
 }
 
 /// Parses and resolves; on rejection returns the error's field.
 fn check(text: &str) -> Result<(), String> {
-    SceneFile::parse(text).and_then(|f| Scene::resolve(&f, &BTreeMap::new())).map(|_| ()).map_err(|e| {
-        assert!(!e.field.is_empty() && !e.allowed.is_empty(), "an error says what and why: {e:?}");
-        e.field
-    })
+    SceneFile::parse(text)
+        .and_then(|f| Scene::resolve(&f, &BTreeMap::new()))
+        .map(|_| ())
+        .map_err(|e| {
+            assert!(
+                !e.field.is_empty() && !e.allowed.is_empty(),
+                "an error says what and why: {e:?}"
+            );
+            e.field
+        })
 }
 
 proptest! {

@@ -6,8 +6,8 @@ use dsmc::sweep::{self, Options, Shard};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 /// Three tiny points (about 0.1 s each): enough batches for a result, far from accurate.
 const SMALL: &str = r#"{
@@ -45,7 +45,13 @@ fn csv_without_wall(p: &Path) -> String {
     std::fs::read_to_string(p)
         .unwrap()
         .lines()
-        .map(|l| if l.starts_with('#') { l.to_string() } else { l.rsplit_once(',').map_or(l, |x| x.0).to_string() })
+        .map(|l| {
+            if l.starts_with('#') {
+                l.to_string()
+            } else {
+                l.rsplit_once(',').map_or(l, |x| x.0).to_string()
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n")
 }
@@ -69,7 +75,16 @@ fn the_product_runs_in_documented_order_with_stable_names() {
         ]
     );
     let p = &plan.points[3];
-    assert_eq!((p.index, p.scene.eps, p.scene.beta, p.scene.seed, p.scene.particles), (3, 0.2, -0.5, 7, 2000));
+    assert_eq!(
+        (
+            p.index,
+            p.scene.eps,
+            p.scene.beta,
+            p.scene.seed,
+            p.scene.particles
+        ),
+        (3, 0.2, -0.5, 7, 2000)
+    );
 }
 
 #[test]
@@ -77,7 +92,10 @@ fn a_sweep_over_the_method_gives_the_md_block_to_md_points_only() {
     let text = r#"{"particles": 500, "md": {"box_len": 60}, "sweep": {"method": ["dsmc", "md"]}}"#;
     let plan = sweep::plan(text).unwrap();
     assert!(plan.points[0].scene.md.is_none());
-    assert_eq!(plan.points[1].scene.md.as_ref().map(|m| m.box_len), Some(60.0));
+    assert_eq!(
+        plan.points[1].scene.md.as_ref().map(|m| m.box_len),
+        Some(60.0)
+    );
 }
 
 /// Bad sweep specs and the text their error must contain.
@@ -87,9 +105,18 @@ const BAD: [(&str, &str); 11] = [
     (r#""sweep": {"eps": ["a"]}"#, "sweep.eps"),
     (r#""sweep": {"eps": [0.5, 0.5]}"#, "sweep.eps"),
     (r#""sweep": {"epsilon": [0.5]}"#, "sweep.epsilon"),
-    (r#""sweep": {"beta": {"from": 0, "to": 1}}"#, "sweep.beta.steps"),
-    (r#""sweep": {"beta": {"from": 0, "to": 1, "steps": 3, "by": 2}}"#, "sweep.beta.by"),
-    (r#""sweep": {"particles": {"from": 1000, "to": 2000, "steps": 3.5}}"#, "sweep.particles.steps"),
+    (
+        r#""sweep": {"beta": {"from": 0, "to": 1}}"#,
+        "sweep.beta.steps",
+    ),
+    (
+        r#""sweep": {"beta": {"from": 0, "to": 1, "steps": 3, "by": 2}}"#,
+        "sweep.beta.by",
+    ),
+    (
+        r#""sweep": {"particles": {"from": 1000, "to": 2000, "steps": 3.5}}"#,
+        "sweep.particles.steps",
+    ),
     (r#""sweep": {"particles": [1000.5]}"#, "sweep.particles"),
     (r#""sweep": {"mode": ["cooling"]}"#, "sweep.mode"),
     (r#""sweep": [0.5]"#, "sweep"),
@@ -105,9 +132,12 @@ fn bad_sweep_specs_are_refused_naming_the_field() {
     let e = sweep::plan(r#"{"particles": 2000}"#).unwrap_err();
     assert!(e.to_string().contains("sweep"), "{e}");
     // a point that is bad only in combination names the point
-    let e = sweep::plan(r#"{"batch": 10, "sweep": {"collisions_per_particle": [20, 5]}}"#).unwrap_err();
+    let e =
+        sweep::plan(r#"{"batch": 10, "sweep": {"collisions_per_particle": [20, 5]}}"#).unwrap_err();
     assert!(e.to_string().contains("collisions_per_particle=5"), "{e}");
-    assert!(Shard::parse("3/2").is_err() && Shard::parse("0/2").is_err() && Shard::parse("x").is_err());
+    assert!(
+        Shard::parse("3/2").is_err() && Shard::parse("0/2").is_err() && Shard::parse("x").is_err()
+    );
     assert_eq!(Shard::parse("2/5").unwrap(), Shard { k: 2, n: 5 });
 }
 
@@ -117,21 +147,42 @@ fn points_and_summaries_do_not_depend_on_threads_or_shards() {
     let plan = sweep::plan(SMALL).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let whole = sweep::execute(&plan, &options(&dir.path().join("whole"), None, 2), &stop).unwrap();
-    assert_eq!((whole.ran, whole.skipped, whole.incomplete.len()), (3, 0, 0));
-    let serial = sweep::execute(&plan, &options(&dir.path().join("serial"), None, 1), &stop).unwrap();
-    assert_eq!(sweep::comparable(&whole.summary), sweep::comparable(&serial.summary));
+    assert_eq!(
+        (whole.ran, whole.skipped, whole.incomplete.len()),
+        (3, 0, 0)
+    );
+    let serial =
+        sweep::execute(&plan, &options(&dir.path().join("serial"), None, 1), &stop).unwrap();
+    assert_eq!(
+        sweep::comparable(&whole.summary),
+        sweep::comparable(&serial.summary)
+    );
     let shards: Vec<(String, Value)> = [Shard { k: 2, n: 2 }, Shard { k: 1, n: 2 }]
         .into_iter()
         .map(|s| {
-            let o = sweep::execute(&plan, &options(&dir.path().join("sharded"), Some(s), 1), &stop).unwrap();
+            let o = sweep::execute(
+                &plan,
+                &options(&dir.path().join("sharded"), Some(s), 1),
+                &stop,
+            )
+            .unwrap();
             (o.summary_json.display().to_string(), o.summary)
         })
         .collect();
     let merged = sweep::merge(&shards).unwrap();
-    assert_eq!(sweep::comparable(&merged), sweep::comparable(&whole.summary));
-    assert_eq!(sweep::csv_text(&sweep::comparable(&merged)), sweep::csv_text(&sweep::comparable(&whole.summary)));
+    assert_eq!(
+        sweep::comparable(&merged),
+        sweep::comparable(&whole.summary)
+    );
+    assert_eq!(
+        sweep::csv_text(&sweep::comparable(&merged)),
+        sweep::csv_text(&sweep::comparable(&whole.summary))
+    );
     // a missing shard is bad input, not a silently short summary
-    assert!(matches!(sweep::merge(&shards[..1]), Err(sweep::SweepError::BadInput(_))));
+    assert!(matches!(
+        sweep::merge(&shards[..1]),
+        Err(sweep::SweepError::BadInput(_))
+    ));
 }
 
 fn dsmc() -> Command {
@@ -139,7 +190,15 @@ fn dsmc() -> Command {
 }
 
 fn sweep_cmd(config: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    dsmc().arg("sweep").arg("--config").arg(config).arg("--out-dir").arg(out).args(extra).output().unwrap()
+    dsmc()
+        .arg("sweep")
+        .arg("--config")
+        .arg(config)
+        .arg("--out-dir")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
 }
 
 #[test]
@@ -148,7 +207,12 @@ fn cli_sweep_writes_results_and_summary_then_resumes_without_rerunning() {
     let config = write_scene(dir.path(), "small.json", SMALL);
     let out = dir.path().join("out");
     let first = sweep_cmd(&config, &out, &[]);
-    assert_eq!(first.status.code(), Some(0), "{}", String::from_utf8_lossy(&first.stderr));
+    assert_eq!(
+        first.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
     let names = ["eps=0.5", "eps=0.7", "eps=0.9"];
     let mtimes: Vec<_> = names
         .iter()
@@ -164,18 +228,45 @@ fn cli_sweep_writes_results_and_summary_then_resumes_without_rerunning() {
     let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["run"]["ran"], 3);
     let rows = summary["rows"].as_array().unwrap();
-    assert_eq!(rows.iter().map(|r| r["point"].as_str().unwrap()).collect::<Vec<_>>(), names);
+    assert_eq!(
+        rows.iter()
+            .map(|r| r["point"].as_str().unwrap())
+            .collect::<Vec<_>>(),
+        names
+    );
     for r in rows {
         let d = r["D_over_DE_mean"].as_f64().unwrap();
-        assert!(d > 0.5 && d < 1.5 && r["D_over_DE_stderr"].as_f64().unwrap() > 0.0, "{r}");
-        assert!(r["D_over_DE_galerkin"].as_f64().is_some() && r["r_maxwell"].as_f64().is_some() && r["complete"] == true);
+        assert!(
+            d > 0.5 && d < 1.5 && r["D_over_DE_stderr"].as_f64().unwrap() > 0.0,
+            "{r}"
+        );
+        assert!(
+            r["D_over_DE_galerkin"].as_f64().is_some()
+                && r["r_maxwell"].as_f64().is_some()
+                && r["complete"] == true
+        );
     }
     let csv = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let header = csv.lines().find(|l| !l.starts_with('#')).unwrap();
-    for col in ["point", "eps", "D_over_DE_mean", "D_over_DE_stderr", "D_over_DE_sonine", "D_over_DE_maxwell", "complete", "wall_s"] {
-        assert!(header.split(',').any(|c| c == col), "column {col} in {header}");
+    for col in [
+        "point",
+        "eps",
+        "D_over_DE_mean",
+        "D_over_DE_stderr",
+        "D_over_DE_sonine",
+        "D_over_DE_maxwell",
+        "complete",
+        "wall_s",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "column {col} in {header}"
+        );
     }
-    assert!(csv.lines().any(|l| l.starts_with("# units:") && l.contains("wall_s [s]")));
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("# units:") && l.contains("wall_s [s]"))
+    );
     assert_eq!(csv.lines().filter(|l| !l.starts_with('#')).count(), 4);
 
     // rerun: nothing runs, the result files are untouched, the summary is the same
@@ -183,11 +274,24 @@ fn cli_sweep_writes_results_and_summary_then_resumes_without_rerunning() {
     assert_eq!(second.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&second.stderr).contains("3 skipped"));
     let again = read_json(&out.join("summary.json"));
-    assert_eq!((again["run"]["ran"].as_u64(), again["run"]["skipped"].as_u64()), (Some(0), Some(3)));
-    assert_eq!(again["rows"], summary["rows"], "rows of skipped points come from their result files");
+    assert_eq!(
+        (
+            again["run"]["ran"].as_u64(),
+            again["run"]["skipped"].as_u64()
+        ),
+        (Some(0), Some(3))
+    );
+    assert_eq!(
+        again["rows"], summary["rows"],
+        "rows of skipped points come from their result files"
+    );
     for (n, t) in names.iter().zip(&mtimes) {
         let p = out.join("points").join(format!("{n}.json"));
-        assert_eq!(std::fs::metadata(&p).unwrap().modified().unwrap(), *t, "{n} was not rewritten");
+        assert_eq!(
+            std::fs::metadata(&p).unwrap().modified().unwrap(),
+            *t,
+            "{n} was not rewritten"
+        );
     }
     // a stale result (made from another scene) is rerun, and so is everything with --force
     let changed = SMALL.replace("\"q\": 0.4", "\"q\": 0.5");
@@ -205,20 +309,51 @@ fn cli_two_shards_merged_equal_the_unsharded_sweep() {
     let dir = tempfile::tempdir().unwrap();
     let config = write_scene(dir.path(), "small.json", SMALL);
     let whole = dir.path().join("whole");
-    assert_eq!(sweep_cmd(&config, &whole, &["--quiet"]).status.code(), Some(0));
+    assert_eq!(
+        sweep_cmd(&config, &whole, &["--quiet"]).status.code(),
+        Some(0)
+    );
     let sharded = dir.path().join("sharded");
     for k in ["1/2", "2/2"] {
-        let o = sweep_cmd(&config, &sharded, &["--quiet", "--shard", k, "--threads", "1"]);
-        assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = sweep_cmd(
+            &config,
+            &sharded,
+            &["--quiet", "--shard", k, "--threads", "1"],
+        );
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     }
     let one = read_json(&sharded.join("summary-shard-1-of-2.json"));
-    assert_eq!(one["rows"].as_array().unwrap().iter().map(|r| r["index"].as_u64().unwrap()).collect::<Vec<_>>(), [0, 2]);
+    assert_eq!(
+        one["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["index"].as_u64().unwrap())
+            .collect::<Vec<_>>(),
+        [0, 2]
+    );
     assert!(sharded.join("summary-shard-2-of-2.csv").is_file());
 
     // from the directory, and from the two files named in reverse order
     let merged = dir.path().join("merged");
-    let o = dsmc().arg("merge").arg(&sharded).arg("--out").arg(&merged).output().unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = dsmc()
+        .arg("merge")
+        .arg(&sharded)
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let files = dir.path().join("by-files.json");
     let o = dsmc()
         .arg("merge")
@@ -228,14 +363,32 @@ fn cli_two_shards_merged_equal_the_unsharded_sweep() {
         .arg(&files)
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 
     // compared: the whole JSON summary except its `run` object and each row's `wall_s`, and
     // the CSV byte for byte except its last column (wall_s)
     let reference = sweep::comparable(&read_json(&whole.join("summary.json")));
-    for (json, csv) in [(merged.join("summary.json"), merged.join("summary.csv")), (files.clone(), files.with_extension("csv"))] {
-        assert_eq!(sweep::comparable(&read_json(&json)), reference, "{}", json.display());
-        assert_eq!(csv_without_wall(&csv), csv_without_wall(&whole.join("summary.csv")), "{}", csv.display());
+    for (json, csv) in [
+        (merged.join("summary.json"), merged.join("summary.csv")),
+        (files.clone(), files.with_extension("csv")),
+    ] {
+        assert_eq!(
+            sweep::comparable(&read_json(&json)),
+            reference,
+            "{}",
+            json.display()
+        );
+        assert_eq!(
+            csv_without_wall(&csv),
+            csv_without_wall(&whole.join("summary.csv")),
+            "{}",
+            csv.display()
+        );
     }
     // one shard alone does not cover the sweep
     let o = dsmc()
@@ -254,7 +407,11 @@ fn cli_two_shards_merged_equal_the_unsharded_sweep() {
 fn cli_bad_sweep_specs_exit_2_naming_the_field_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     for (i, (spec, field)) in BAD.iter().enumerate() {
-        let config = write_scene(dir.path(), &format!("bad{i}.json"), &format!(r#"{{"particles": 2000, {spec}}}"#));
+        let config = write_scene(
+            dir.path(),
+            &format!("bad{i}.json"),
+            &format!(r#"{{"particles": 2000, {spec}}}"#),
+        );
         let out = dir.path().join(format!("out{i}"));
         let o = sweep_cmd(&config, &out, &[]);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -267,7 +424,11 @@ fn cli_bad_sweep_specs_exit_2_naming_the_field_and_write_nothing() {
         let out = dir.path().join("flags");
         let o = sweep_cmd(&config, &out, &[flag, value]);
         assert_eq!(o.status.code(), Some(2), "{flag} {value}");
-        assert!(String::from_utf8_lossy(&o.stderr).contains(flag), "{flag}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(flag),
+            "{flag}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         assert!(!out.exists());
     }
 }

@@ -22,16 +22,38 @@ fn sonine_theory_and_galerkin_against_dsmc_at_eps_09() {
         let recs = run(&s);
         let th = theory::block(TheoryMode::Hcs, 0.9, beta, 0.4, None);
         let son = &th["sonine"];
-        let f = |k: &str| son[k].as_f64().unwrap_or_else(|| panic!("sonine.{k} at beta {beta}"));
+        let f = |k: &str| {
+            son[k]
+                .as_f64()
+                .unwrap_or_else(|| panic!("sonine.{k} at beta {beta}"))
+        };
         println!("beta = {beta}");
         let r = est(&recs, |b| b.r);
         assert_close("  r", r, f("r"), 3.0, 0.01 * f("r"));
         let allow = |k: &str| 0.003 + 0.15 * f(k).abs();
-        assert_close("  a20", est(&recs, |b| Some(b.a20)), f("a20"), 3.0, allow("a20"));
+        assert_close(
+            "  a20",
+            est(&recs, |b| Some(b.a20)),
+            f("a20"),
+            3.0,
+            allow("a20"),
+        );
         assert_close("  a02", est(&recs, |b| b.a02), f("a02"), 3.0, allow("a02"));
         assert_close("  a11", est(&recs, |b| b.a11), f("a11"), 3.0, allow("a11"));
-        assert_close("  b", est(&recs, |b| b.bbar.map(|x| 1.5 * x)), f("b"), 3.0, allow("b"));
+        assert_close(
+            "  b",
+            est(&recs, |b| b.bbar.map(|x| 1.5 * x)),
+            f("b"),
+            3.0,
+            allow("b"),
+        );
         let g = th["D_over_DE_galerkin_sonine"].as_f64().unwrap();
-        assert_close("  D/D_E vs Galerkin", est(&recs, |b| b.d_over_de), g, 3.0, 0.015 * g);
+        assert_close(
+            "  D/D_E vs Galerkin",
+            est(&recs, |b| b.d_over_de),
+            g,
+            3.0,
+            0.015 * g,
+        );
     }
 }

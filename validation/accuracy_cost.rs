@@ -3,7 +3,6 @@
 use clap::Parser;
 use dsmc::dsmc::Control;
 use dsmc::observe::estimate::{self, Estimate};
-use dsmc::observe::ReplicaRecord;
 use dsmc::run::{self, RunOptions, Target};
 use dsmc::scene::{Mode, Scene, SceneFile};
 use plotters::prelude::*;
@@ -11,10 +10,13 @@ use std::collections::BTreeMap;
 use std::error::Error;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::time::Instant;
 
 #[derive(Parser, Debug)]
-#[command(about = "Accuracy-cost study: `cargo run --release --example accuracy_cost -- [--quick] [--out DIR] [--scale S]`")]
+#[command(
+    about = "Accuracy-cost study: `cargo run --release --example accuracy_cost -- [--quick] [--out DIR] [--scale S]`"
+)]
 struct Args {
     /// Tiny runs (under a minute): checks the pipeline, not the numbers.
     #[arg(long)]
@@ -42,22 +44,50 @@ struct Obs {
     relative: bool,
 }
 
-const D: Obs = Obs { key: "D_over_DE", label: "D/D_E", relative: true };
-const R: Obs = Obs { key: "r", label: "r", relative: true };
-const A20: Obs = Obs { key: "a20", label: "a20", relative: false };
-const A11: Obs = Obs { key: "a11", label: "a11", relative: false };
-const T: Obs = Obs { key: "T", label: "T", relative: true };
+const D: Obs = Obs {
+    key: "D_over_DE",
+    label: "D/D_E",
+    relative: true,
+};
+const R: Obs = Obs {
+    key: "r",
+    label: "r",
+    relative: true,
+};
+const A20: Obs = Obs {
+    key: "a20",
+    label: "a20",
+    relative: false,
+};
+const A11: Obs = Obs {
+    key: "a11",
+    label: "a11",
+    relative: false,
+};
+const T: Obs = Obs {
+    key: "T",
+    label: "T",
+    relative: true,
+};
 
 impl Obs {
     fn levels(&self) -> [f64; 3] {
-        if self.relative { LEVELS_REL } else { LEVELS_ABS }
+        if self.relative {
+            LEVELS_REL
+        } else {
+            LEVELS_ABS
+        }
     }
     /// An error or a difference in this quantity's units (relative to `scale` or absolute).
     fn scaled(&self, x: f64, scale: f64) -> f64 {
         if self.relative { x / scale.abs() } else { x }
     }
     fn fmt(&self, x: f64) -> String {
-        if self.relative { format!("{:.3} %", 100.0 * x) } else { format!("{:.5}", x) }
+        if self.relative {
+            format!("{:.3} %", 100.0 * x)
+        } else {
+            format!("{:.5}", x)
+        }
     }
 }
 
@@ -71,10 +101,27 @@ struct Point {
     beta: f64,
 }
 
-const PAPER: Point = Point { name: "paper", label: "paper point HCS eps=0.9 beta=0.9 q=0.4", mode: Mode::Hcs, eps: 0.9, beta: 0.9 };
-const HARD: Point = Point { name: "hard", label: "hard point HCS eps=0.3 beta=0.9 q=0.4", mode: Mode::Hcs, eps: 0.3, beta: 0.9 };
-const THERMO: Point =
-    Point { name: "thermostat", label: "thermostat eps=0.9 beta=0.9 q=0.4", mode: Mode::Thermostat, eps: 0.9, beta: 0.9 };
+const PAPER: Point = Point {
+    name: "paper",
+    label: "paper point HCS eps=0.9 beta=0.9 q=0.4",
+    mode: Mode::Hcs,
+    eps: 0.9,
+    beta: 0.9,
+};
+const HARD: Point = Point {
+    name: "hard",
+    label: "hard point HCS eps=0.3 beta=0.9 q=0.4",
+    mode: Mode::Hcs,
+    eps: 0.3,
+    beta: 0.9,
+};
+const THERMO: Point = Point {
+    name: "thermostat",
+    label: "thermostat eps=0.9 beta=0.9 q=0.4",
+    mode: Mode::Thermostat,
+    eps: 0.9,
+    beta: 0.9,
+};
 
 impl Point {
     fn observables(&self) -> Vec<Obs> {
@@ -105,7 +152,11 @@ impl Settings {
             replicas: 2,
             window: 200.0,
             transient: 30.0,
-            dtau: if p.mode == Mode::Thermostat { 0.25 } else { 1.0 },
+            dtau: if p.mode == Mode::Thermostat {
+                0.25
+            } else {
+                1.0
+            },
             block: 4096,
             batch: 10.0,
         }
@@ -118,14 +169,17 @@ impl Settings {
         self
     }
     fn key(&self) -> String {
-        format!("N{}/K{}/dtau{}/G{}/t0{}/b{}", self.particles, self.replicas, self.dtau, self.block, self.transient, self.batch)
+        format!(
+            "N{}/K{}/dtau{}/G{}/t0{}/b{}",
+            self.particles, self.replicas, self.dtau, self.block, self.transient, self.batch
+        )
     }
 }
 
-/// Replicas for a systematic run of `n` particles: enough that small gases still give a
-/// window of moderate length (and both cores work), at most 256.
-fn replicas_for(n: usize) -> usize {
-    (200_000 / n).clamp(2, 256)
+/// Replicas for a systematic run of `n` particles: about `total` particles in all, so that
+/// small gases still give a window of moderate length (and both cores work), 2 to 256.
+fn replicas_for(n: usize, total: usize) -> usize {
+    (total / n).clamp(2, 256)
 }
 
 /// A mean with its standard error.
@@ -137,20 +191,21 @@ struct Meas {
 
 impl From<Estimate> for Meas {
     fn from(e: Estimate) -> Meas {
-        Meas { mean: e.mean, se: e.stderr }
+        Meas {
+            mean: e.mean,
+            se: e.stderr,
+        }
     }
 }
 
 /// One finished run.
 struct Run {
-    label: String,
     s: Settings,
     seed: u64,
     collisions: u64,
     window_collisions: f64,
     wall_s: f64,
     est: BTreeMap<&'static str, Meas>,
-    records: Vec<ReplicaRecord>,
     target: Option<run::TargetReport>,
 }
 
@@ -175,7 +230,7 @@ struct Study {
     runs: usize,
     collisions: u64,
     /// Finished runs by point and settings, reused when the same settings come up again.
-    cache: BTreeMap<String, std::rc::Rc<Run>>,
+    cache: BTreeMap<String, Rc<Run>>,
 }
 
 impl Study {
@@ -204,16 +259,32 @@ impl Study {
         self.next_seed += 1;
         let scene = self.scene(p, s, seed);
         let opts = RunOptions {
-            target: target.map(|x| Target { observable: D.key.into(), rel_stderr: x }),
+            target: target.map(|x| Target {
+                observable: D.key.into(),
+                rel_stderr: x,
+            }),
             // a bound that no recommended run should meet, so that a hung one still ends
             max_wall_s: target.map(|_| 600.0),
             ..RunOptions::default()
         };
-        let out = run::run_with(&scene, &SceneFile::default(), &Control::default(), &opts, None).expect("the study's runs start");
-        assert!(out.records.iter().all(|r| r.incomplete.is_none()), "{label}: run incomplete");
+        let out = run::run_with(
+            &scene,
+            &SceneFile::default(),
+            &Control::default(),
+            &opts,
+            None,
+        )
+        .expect("the study's runs start");
+        assert!(
+            out.records.iter().all(|r| r.incomplete.is_none()),
+            "{label}: run incomplete"
+        );
         let collisions: u64 = out.records.iter().map(|r| r.counters.collisions).sum();
-        let window_collisions: f64 =
-            out.records.iter().map(|r| r.counters.window_collisions_pp * s.particles as f64 / 2.0).sum();
+        let window_collisions: f64 = out
+            .records
+            .iter()
+            .map(|r| r.counters.window_collisions_pp * s.particles as f64 / 2.0)
+            .sum();
         let mut est = BTreeMap::new();
         for o in p.observables() {
             if let Some(e) = estimate::estimate(&out.records, |b| run::batch_value(o.key, b)) {
@@ -223,14 +294,12 @@ impl Study {
         self.runs += 1;
         self.collisions += collisions;
         let r = Run {
-            label: label.to_string(),
             s: s.clone(),
             seed,
             collisions,
             window_collisions,
             wall_s: out.wall_s,
             est,
-            records: out.records,
             target: out.target,
         };
         eprintln!(
@@ -247,16 +316,13 @@ impl Study {
         r
     }
 
-    /// A run of these settings with at least `collisions` in its window, reusing an earlier one.
-    fn cached(&mut self, p: &Point, s: Settings, collisions: f64, label: &str) -> std::rc::Rc<Run> {
-        let s = s.budget(collisions);
+    /// A run of these settings, reusing an earlier one with at least this window.
+    fn cached(&mut self, p: &Point, s: Settings, label: &str) -> Rc<Run> {
         let key = format!("{}:{}", p.name, s.key());
-        if let Some(r) = self.cache.get(&key) {
-            if r.s.window >= s.window {
-                return r.clone();
-            }
+        if let Some(r) = self.cache.get(&key).filter(|r| r.s.window >= s.window) {
+            return r.clone();
         }
-        let r = std::rc::Rc::new(self.run(p, &s, None, label));
+        let r = Rc::new(self.run(p, &s, None, label));
         self.cache.insert(key, r.clone());
         r
     }
@@ -265,9 +331,9 @@ impl Study {
 /// Run lengths (collisions in the window) and sizes of each part of the study.
 #[derive(Clone, Copy)]
 struct Budget {
-    /// Particles of the reference gas, batch length of the study's runs.
+    /// Particles of the reference gas; particles of all replicas of a systematic run.
     big: usize,
-    batch: f64,
+    all_replicas: usize,
     /// Statistical study: base gas, window, seeds per setting.
     stat_particles: usize,
     stat_window: f64,
@@ -275,9 +341,9 @@ struct Budget {
     /// Systematic study: reference and knob runs, per point.
     reference: f64,
     knob: f64,
-    /// Transient profile: replicas of 10^4 particles.
-    profile_replicas: usize,
-    profile_particles: usize,
+    /// Transient study: many replicas of a small gas.
+    transient_replicas: usize,
+    transient_particles: usize,
     /// Timing: collisions per timed run, rounds.
     timing: f64,
     timing_rounds: usize,
@@ -288,17 +354,17 @@ struct Budget {
 impl Budget {
     fn new(quick: bool, scale: f64) -> Budget {
         if quick {
-            // a smaller reference gas and shorter batches keep the minimum window short
+            // a smaller reference gas keeps the minimum window (six batches) cheap
             return Budget {
                 big: 20_000,
-                batch: 2.0,
+                all_replicas: 20_000,
                 stat_particles: 2000,
                 stat_window: 40.0,
                 seeds: 2,
                 reference: 2e6 * scale,
                 knob: 1e6 * scale,
-                profile_replicas: 4,
-                profile_particles: 2000,
+                transient_replicas: 4,
+                transient_particles: 2000,
                 timing: 2e5 * scale,
                 timing_rounds: 2,
                 repeats: 1,
@@ -306,14 +372,14 @@ impl Budget {
         }
         Budget {
             big: 100_000,
-            batch: 10.0,
+            all_replicas: 200_000,
             stat_particles: 10_000,
             stat_window: 100.0 * scale,
             seeds: 4,
             reference: 2.4e8 * scale,
             knob: 8e7 * scale,
-            profile_replicas: (64.0 * scale).round().max(4.0) as usize,
-            profile_particles: 10_000,
+            transient_replicas: (64.0 * scale).round().max(4.0) as usize,
+            transient_particles: 10_000,
             timing: 2e6 * scale,
             timing_rounds: 3,
             repeats: 3,
@@ -324,7 +390,7 @@ impl Budget {
         Budget {
             reference: self.reference / 2.0,
             knob: self.knob / 2.0,
-            profile_replicas: (self.profile_replicas / 2).max(4),
+            transient_replicas: (self.transient_replicas / 2).max(4),
             seeds: self.seeds.min(3),
             ..*self
         }
@@ -367,16 +433,26 @@ fn median(mut xs: Vec<f64>) -> f64 {
 
 /// Least-squares slope of `ln y` against `ln x`, with its standard error.
 fn loglog_slope(pts: &[(f64, f64)]) -> (f64, f64) {
-    let pts: Vec<(f64, f64)> = pts.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0).map(|(x, y)| (x.ln(), y.ln())).collect();
+    let pts: Vec<(f64, f64)> = pts
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
     let n = pts.len() as f64;
     if n < 3.0 {
         return (f64::NAN, f64::NAN);
     }
-    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
     let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
     let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
     let slope = sxy / sxx;
-    let res: f64 = pts.iter().map(|p| (p.1 - my - slope * (p.0 - mx)).powi(2)).sum();
+    let res: f64 = pts
+        .iter()
+        .map(|p| (p.1 - my - slope * (p.0 - mx)).powi(2))
+        .sum();
     (slope, (res / (n - 2.0) / sxx).sqrt())
 }
 
@@ -385,15 +461,23 @@ fn stat_study(st: &mut Study, p: &Point, b: &Budget) -> Vec<StatRow> {
         particles: b.stat_particles,
         replicas: 2,
         window: b.stat_window,
-        batch: b.batch,
         ..Settings::default_for(p)
     };
     let n0 = b.stat_particles as f64;
     let w0 = b.stat_window;
     // each knob spans a factor 16 in work around the same base setting
     let knobs: [(&'static str, Vec<f64>); 3] = [
-        ("particles", [0.1, 0.3, 1.0, 3.0, 10.0].iter().map(|f| (f * n0).round()).collect()),
-        ("window", [0.5, 1.0, 2.0, 4.0, 8.0].iter().map(|f| f * w0).collect()),
+        (
+            "particles",
+            [0.1, 0.3, 1.0, 3.0, 10.0]
+                .iter()
+                .map(|f| (f * n0).round())
+                .collect(),
+        ),
+        (
+            "window",
+            [0.5, 1.0, 2.0, 4.0, 8.0].iter().map(|f| f * w0).collect(),
+        ),
         ("replicas", vec![1.0, 2.0, 4.0, 8.0, 16.0]),
     ];
     let mut rows = Vec::new();
@@ -405,8 +489,14 @@ fn stat_study(st: &mut Study, p: &Point, b: &Budget) -> Vec<StatRow> {
                 "window" => s.window = (v / s.batch).round().max(3.0) * s.batch,
                 _ => s.replicas = v as usize,
             }
-            let runs = (0..b.seeds).map(|k| st.run(p, &s, None, &format!("stat {knob}={v} seed#{k}"))).collect();
-            rows.push(StatRow { knob, value: v, runs });
+            let runs = (0..b.seeds)
+                .map(|k| st.run(p, &s, None, &format!("stat {knob}={v} seed#{k}")))
+                .collect();
+            rows.push(StatRow {
+                knob,
+                value: v,
+                runs,
+            });
         }
     }
     rows
@@ -420,7 +510,10 @@ fn scatter_ratio(rows: &[StatRow], o: &Obs) -> Option<(f64, usize)> {
         let m: Vec<Meas> = row.runs.iter().map(|r| r.get(o)).collect();
         let w: f64 = m.iter().map(|x| 1.0 / x.se.powi(2)).sum();
         let mean = m.iter().map(|x| x.mean / x.se.powi(2)).sum::<f64>() / w;
-        chi2 += m.iter().map(|x| ((x.mean - mean) / x.se).powi(2)).sum::<f64>();
+        chi2 += m
+            .iter()
+            .map(|x| ((x.mean - mean) / x.se).powi(2))
+            .sum::<f64>();
         dof += m.len() - 1;
     }
     (dof > 0).then(|| ((chi2 / dof as f64).sqrt(), dof))
@@ -429,7 +522,11 @@ fn scatter_ratio(rows: &[StatRow], o: &Obs) -> Option<(f64, usize)> {
 /// `err * sqrt(window collisions)`: the error of a run of one collision, so that
 /// `(c / A)^2` collisions give the error `A` (geometric mean over the study's runs).
 fn prefactor(rows: &[StatRow], o: &Obs) -> f64 {
-    let logs: Vec<f64> = rows.iter().flat_map(|r| r.runs.iter()).map(|r| (r.err(o) * r.window_collisions.sqrt()).ln()).collect();
+    let logs: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| r.runs.iter())
+        .map(|r| (r.err(o) * r.window_collisions.sqrt()).ln())
+        .collect();
     (logs.iter().sum::<f64>() / logs.len() as f64).exp()
 }
 
@@ -478,104 +575,65 @@ impl SysKnob {
     }
     /// The first value whose bias is resolved (more than 3 standard errors).
     fn detected(&self, i: usize) -> Option<f64> {
-        self.rows[1..].iter().find(|r| r.diff[i].0.abs() > 3.0 * r.diff[i].1).map(|r| r.value)
-    }
-    fn row(&self, v: f64) -> Option<&SysRow> {
-        self.rows.iter().find(|r| r.value == v)
+        self.rows[1..]
+            .iter()
+            .find(|r| r.diff[i].0.abs() > 3.0 * r.diff[i].1)
+            .map(|r| r.value)
     }
 }
 
 fn diffs(obs: &[Obs], m: &[Meas], reference: &[Meas]) -> Vec<(f64, f64)> {
     obs.iter()
         .zip(m.iter().zip(reference))
-        .map(|(o, (a, r))| (o.scaled(a.mean - r.mean, r.mean), o.scaled((a.se.powi(2) + r.se.powi(2)).sqrt(), r.mean)))
+        .map(|(o, (a, r))| {
+            (
+                o.scaled(a.mean - r.mean, r.mean),
+                o.scaled((a.se.powi(2) + r.se.powi(2)).sqrt(), r.mean),
+            )
+        })
         .collect()
 }
 
-/// A knob measured by separate runs, each against the reference run (the first value).
+/// A knob measured by separate runs, each against the reference run (the first value);
+/// `settings(value, is_reference)` gives each run's settings, window included.
 fn knob_by_runs(
     st: &mut Study,
     p: &Point,
     knob: &'static str,
     what: String,
     values: &[f64],
-    settings: impl Fn(f64) -> Settings,
-    (reference, each): (f64, f64),
+    settings: impl Fn(f64, bool) -> Settings,
 ) -> SysKnob {
     let obs = p.observables();
-    let runs: Vec<std::rc::Rc<Run>> = values
+    let runs: Vec<Rc<Run>> = values
         .iter()
         .enumerate()
-        .map(|(i, &v)| st.cached(p, settings(v), if i == 0 { reference } else { each }, &format!("{knob}={v}")))
+        .map(|(i, &v)| st.cached(p, settings(v, i == 0), &format!("{knob}={v}")))
         .collect();
     let measures = |r: &Run| obs.iter().map(|o| r.get(o)).collect::<Vec<Meas>>();
     let reference = measures(&runs[0]);
     let rows = values
         .iter()
         .zip(&runs)
-        .map(|(&value, r)| SysRow {
+        .enumerate()
+        .map(|(i, (&value, r))| SysRow {
             knob,
             value,
-            diff: diffs(&obs, &measures(r), &reference),
+            // the reference against itself: no difference and no error
+            diff: if i == 0 {
+                vec![(0.0, 0.0); obs.len()]
+            } else {
+                diffs(&obs, &measures(r), &reference)
+            },
             collisions: r.collisions as f64,
             rate: r.rate(),
             d_err: r.err(&D),
         })
         .collect();
-    SysKnob { point: p.name, knob, what, obs, reference, rows }
-}
-
-/// The discarded transient from one set of runs started at t = 0 with batches of one
-/// collision per particle: a run with transient t0 and window W measures the mean of the
-/// batches in [t0, t0 + W), here against the late window [150, 250) of the same runs. Each
-/// replica's window mean is one independent value, so the error bars hold even though
-/// batches this short are correlated.
-fn transient_knob(st: &mut Study, p: &Point, b: &Budget, window: f64) -> SysKnob {
-    let s = Settings {
-        particles: b.profile_particles,
-        replicas: b.profile_replicas,
-        window: 250.0,
-        transient: 0.0,
-        dtau: 1.0,
-        block: 4096,
-        batch: 1.0,
-    };
-    let run = st.run(p, &s, None, "transient profile");
-    let obs = p.observables();
-    let window_mean = |o: &Obs, from: f64, len: f64| -> Meas {
-        let per_replica: Vec<f64> = run
-            .records
-            .iter()
-            .filter_map(|rec| {
-                let xs: Vec<f64> = rec
-                    .batches
-                    .iter()
-                    .enumerate()
-                    .filter(|(k, _)| (*k as f64) >= from && (*k as f64) < from + len)
-                    .filter_map(|(_, bt)| run::batch_value(o.key, bt))
-                    .collect();
-                (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
-            })
-            .collect();
-        Estimate::of(&per_replica).map(Meas::from).expect("replicas measured")
-    };
-    let reference: Vec<Meas> = obs.iter().map(|o| window_mean(o, 150.0, 100.0)).collect();
-    let per_window = window * (s.particles * s.replicas) as f64 / 2.0;
-    let rows = [100.0, 30.0, 10.0, 5.0, 2.0, 0.0]
-        .iter()
-        .map(|&t0| {
-            let m: Vec<Meas> = obs.iter().map(|o| window_mean(o, t0, window)).collect();
-            let d_err = D.scaled(m[0].se, m[0].mean);
-            SysRow { knob: "transient", value: t0, diff: diffs(&obs, &m, &reference), collisions: per_window, rate: run.rate(), d_err }
-        })
-        .collect();
     SysKnob {
         point: p.name,
-        knob: "transient",
-        what: format!(
-            "window of {window} collisions per particle after a transient t0, against [150, 250) of the same {} replicas of {} particles (dtau 1, batches of 1); the bias of a window W is about {window}/W of this",
-            s.replicas, s.particles
-        ),
+        knob,
+        what,
         obs,
         reference,
         rows,
@@ -583,8 +641,12 @@ fn transient_knob(st: &mut Study, p: &Point, b: &Budget, window: f64) -> SysKnob
 }
 
 fn systematics(st: &mut Study, p: &Point, b: &Budget) -> Vec<SysKnob> {
-    let def = Settings { particles: b.big, batch: b.batch, ..Settings::default_for(p) };
-    let long = (b.reference, b.knob);
+    let def = Settings {
+        particles: b.big,
+        ..Settings::default_for(p)
+    };
+    // the reference of each knob runs longer than its other values
+    let sized = |s: Settings, is_ref: bool| s.budget(if is_ref { b.reference } else { b.knob });
     let mut knobs = Vec::new();
     if p.mode == Mode::Thermostat {
         // the noise splitting step: known O(dtau^2) error, reference at dtau = 1/8
@@ -592,31 +654,42 @@ fn systematics(st: &mut Study, p: &Point, b: &Budget) -> Vec<SysKnob> {
             st,
             p,
             "dtau",
-            format!("N = {}, 2 replicas, blocks of 4096; reference dtau = 0.125", b.big),
+            format!(
+                "N = {}, 2 replicas, blocks of 4096; reference dtau = 0.125",
+                b.big
+            ),
             &[0.125, 0.25, 0.5, 1.0, 2.0],
-            |v| Settings { dtau: v, ..def.clone() },
-            long,
+            |v, r| {
+                sized(
+                    Settings {
+                        dtau: v,
+                        ..def.clone()
+                    },
+                    r,
+                )
+            },
         ));
         return knobs;
     }
-    let hcs = Settings { dtau: 1.0, ..def.clone() };
+    let hcs = Settings {
+        dtau: 1.0,
+        ..def.clone()
+    };
     knobs.push(knob_by_runs(
         st,
         p,
         "particles",
-        format!("dtau 1, blocks of 4096 (one block for N <= 6000), replicas 2e5/N (2..256); reference N = {}", b.big),
+        format!("dtau 1, blocks of 4096 (one block for N <= 6000), replicas {}/N (2..256); reference N = {}", b.all_replicas, b.big),
         &[b.big as f64, 10_000.0, 3000.0, 1000.0, 300.0, 100.0],
-        |v| Settings { particles: v as usize, replicas: replicas_for(v as usize), ..hcs.clone() },
-        long,
+        |v, r| sized(Settings { particles: v as usize, replicas: replicas_for(v as usize, b.all_replicas), ..hcs.clone() }, r),
     ));
     knobs.push(knob_by_runs(
         st,
         p,
         "dtau",
-        format!("N = {}, 2 replicas, blocks of 4096; reference dtau = 0.25", b.big),
+        format!("N = {}, 2 replicas, blocks of 4096; reference dtau = 0.25; a batch holds round(10/dtau) steps", b.big),
         &[0.25, 0.5, 1.0, 2.0, 4.0],
-        |v| Settings { dtau: v, ..hcs.clone() },
-        long,
+        |v, r| sized(Settings { dtau: v, ..hcs.clone() }, r),
     ));
     // one block of the whole gas is the exact Kac process; the gas is kept small enough for
     // that block to stay in cache, and N cancels in the difference
@@ -625,12 +698,58 @@ fn systematics(st: &mut Study, p: &Point, b: &Budget) -> Vec<SysKnob> {
         st,
         p,
         "block",
-        format!("N = {n_block}, {} replicas, dtau 1; reference one block of the whole gas", replicas_for(n_block)),
+        format!(
+            "N = {n_block}, {} replicas, dtau 1; reference one block of the whole gas",
+            replicas_for(n_block, b.all_replicas)
+        ),
         &[n_block as f64, 4096.0, 1024.0, 256.0],
-        |v| Settings { particles: n_block, replicas: replicas_for(n_block), block: v as usize, ..hcs.clone() },
-        (b.reference / 2.0, b.knob * 0.75),
+        |v, r| {
+            sized(
+                Settings {
+                    particles: n_block,
+                    replicas: replicas_for(n_block, b.all_replicas),
+                    block: v as usize,
+                    ..hcs.clone()
+                },
+                r,
+            )
+        },
     ));
-    knobs.push(transient_knob(st, p, b, 20.0));
+    // D/D_E of a batch corrects its segment's mean-square displacement by the correlation with
+    // the previous segment only, so velocity correlations longer than a batch are lost
+    let n_batch = 20_000;
+    knobs.push(knob_by_runs(
+        st,
+        p,
+        "batch",
+        format!(
+            "N = {n_batch}, {} replicas, dtau 1; reference batches of 40 collisions per particle",
+            replicas_for(n_batch, b.all_replicas)
+        ),
+        &[40.0, 20.0, 10.0, 5.0, 2.0],
+        |v, r| {
+            sized(
+                Settings {
+                    particles: n_batch,
+                    replicas: replicas_for(n_batch, b.all_replicas),
+                    batch: v,
+                    ..hcs.clone()
+                },
+                r,
+            )
+        },
+    ));
+    // a short window after each transient shows the transient's bias least diluted; many
+    // replicas of a small gas make it precise
+    let (n_t, k_t, w_t) = (b.transient_particles, b.transient_replicas, 30.0);
+    knobs.push(knob_by_runs(
+        st,
+        p,
+        "transient",
+        format!("window of {w_t} collisions per particle (D/D_E from its last 20) after the transient, {k_t} replicas of {n_t} particles, dtau 1; reference transient 100; the bias of a window W is about {w_t}/W of this"),
+        &[100.0, 30.0, 10.0, 5.0, 2.0, 0.0],
+        |v, _| Settings { particles: n_t, replicas: k_t, window: w_t, transient: v, ..hcs.clone() },
+    ));
     knobs
 }
 
@@ -638,7 +757,10 @@ fn systematics(st: &mut Study, p: &Point, b: &Budget) -> Vec<SysKnob> {
 /// (`dtau_ref^2` subtracted): the slope `b` of an O(dtau^2) error, its error and chi^2/dof.
 fn dtau2_fit(k: &SysKnob, i: usize) -> (f64, f64, f64) {
     let x0 = k.rows[0].value.powi(2);
-    let pts: Vec<(f64, f64, f64)> = k.rows[1..].iter().map(|r| (r.value.powi(2) - x0, r.diff[i].0, r.diff[i].1)).collect();
+    let pts: Vec<(f64, f64, f64)> = k.rows[1..]
+        .iter()
+        .map(|r| (r.value.powi(2) - x0, r.diff[i].0, r.diff[i].1))
+        .collect();
     let sww: f64 = pts.iter().map(|(x, _, s)| x * x / (s * s)).sum();
     let b = pts.iter().map(|(x, y, s)| x * y / (s * s)).sum::<f64>() / sww;
     let chi2: f64 = pts.iter().map(|(x, y, s)| ((y - b * x) / s).powi(2)).sum();
@@ -657,23 +779,54 @@ struct Timing {
 }
 
 fn timing(st: &mut Study, p: &Point, b: &Budget) -> BTreeMap<String, Timing> {
-    let def = Settings { particles: b.big, ..Settings::default_for(p) };
+    let def = Settings {
+        particles: b.big,
+        ..Settings::default_for(p)
+    };
     let mut settings: Vec<(String, Settings)> = Vec::new();
     for n in [b.big, 10_000, 3000, 1000, 300, 100] {
-        settings.push((format!("particles={n}"), Settings { particles: n, ..def.clone() }));
+        settings.push((
+            format!("particles={n}"),
+            Settings {
+                particles: n,
+                ..def.clone()
+            },
+        ));
     }
     for d in [0.25, 0.5, 2.0, 4.0] {
-        settings.push((format!("dtau={d}"), Settings { dtau: d, ..def.clone() }));
+        settings.push((
+            format!("dtau={d}"),
+            Settings {
+                dtau: d,
+                ..def.clone()
+            },
+        ));
     }
     for g in [16_384, 4096, 1024, 256] {
-        settings.push((format!("block={g}"), Settings { particles: 16_384, replicas: 2, block: g, ..def.clone() }));
+        settings.push((
+            format!("block={g}"),
+            Settings {
+                particles: 16_384,
+                replicas: 2,
+                block: g,
+                ..def.clone()
+            },
+        ));
     }
     let mut rates: Vec<Vec<f64>> = vec![Vec::new(); settings.len()];
     for round in 0..b.timing_rounds {
         for (i, (label, s)) in settings.iter().enumerate() {
             // short transient and batches: timing only
-            let s = Settings { transient: 2.0, batch: s.dtau.max(1.0), ..s.clone() }.budget(b.timing);
-            rates[i].push(st.run(p, &s, None, &format!("timing {label} round {round}")).rate());
+            let s = Settings {
+                transient: 2.0,
+                batch: s.dtau.max(1.0),
+                ..s.clone()
+            }
+            .budget(b.timing);
+            rates[i].push(
+                st.run(p, &s, None, &format!("timing {label} round {round}"))
+                    .rate(),
+            );
         }
     }
     settings
@@ -681,7 +834,14 @@ fn timing(st: &mut Study, p: &Point, b: &Budget) -> BTreeMap<String, Timing> {
         .zip(rates)
         .map(|((label, _), r)| {
             let best = r.iter().copied().fold(0.0, f64::max);
-            (label.clone(), Timing { label, best, median: median(r) })
+            (
+                label.clone(),
+                Timing {
+                    label,
+                    best,
+                    median: median(r),
+                },
+            )
         })
         .collect()
 }
@@ -697,55 +857,144 @@ struct Recommendation {
     runs: Vec<Run>,
     /// Deviation of each run's D/D_E from the reference, in combined standard errors.
     dev_sigma: Vec<f64>,
+    /// Systematic bound of D/D_E at these settings and the runs' median window.
+    bound: f64,
 }
 
-/// The settings that reach `level` in D/D_E fastest: every knob at its cheapest value whose
-/// systematic bound (|difference| + 2 stderr) is below the level, the particle number chosen
-/// by the predicted wall time (collisions for the statistics, the minimum window and the
-/// transient, at the timed rate of that gas size).
-fn recommend(p: &Point, level: f64, knobs: &[SysKnob], c_d: f64, times: &BTreeMap<String, Timing>) -> (Settings, f64) {
-    let knob = |name: &str| knobs.iter().find(|k| k.point == p.name && k.knob == name).expect("knob measured");
-    let def = Settings::default_for(p);
-    let cheapest = |name: &str| -> f64 {
-        let k = knob(name);
+/// The timed rate of a knob value (the default setting is timed as `particles=N`).
+fn rate_of(times: &BTreeMap<String, Timing>, knob: &str, v: f64, big: usize) -> f64 {
+    let label = if knob == "dtau" && v == 1.0 {
+        format!("particles={big}")
+    } else {
+        format!("{knob}={v}")
+    };
+    times.get(&label).map_or(0.0, |t| t.best)
+}
+
+/// Window (collisions per particle) after the transient in the transient study: the bias of
+/// a longer window W is about `TRANSIENT_WINDOW / W` of the measured one.
+const TRANSIENT_WINDOW: f64 = 30.0;
+
+fn knob_of<'a>(knobs: &'a [SysKnob], p: &Point, name: &str) -> &'a SysKnob {
+    knobs
+        .iter()
+        .find(|k| k.point == p.name && k.knob == name)
+        .expect("knob measured")
+}
+
+/// Systematic bound of D/D_E for settings with a window of `window` collisions per particle:
+/// the root sum of squares of each knob's bound at its value (0 at a reference), the
+/// transient's diluted by the window. NaN if a value was not studied.
+fn systematic_bound(knobs: &[SysKnob], p: &Point, s: &Settings, window: f64) -> f64 {
+    let values = [
+        ("particles", s.particles as f64, 1.0),
+        ("dtau", s.dtau, 1.0),
+        ("block", s.block as f64, 1.0),
+        ("batch", s.batch, 1.0),
+        (
+            "transient",
+            s.transient,
+            (TRANSIENT_WINDOW / window).min(1.0),
+        ),
+    ];
+    values
+        .iter()
+        .map(|(name, v, f)| {
+            let k = knob_of(knobs, p, name);
+            // a block larger than the gas is one block, like the reference
+            let v = if *name == "block" && *v >= s.particles as f64 {
+                k.rows[0].value
+            } else {
+                *v
+            };
+            k.rows
+                .iter()
+                .find(|r| r.value == v)
+                .map_or(f64::NAN, |r| (r.bound(0) * f).powi(2))
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The settings that reach `level` in D/D_E fastest. Each knob may take the values from its
+/// reference up to its limit at this level (bound = |difference| + 2 stderr below the level;
+/// the knobs were measured one at a time, so their biases are taken as independent); dtau and
+/// block size at the fastest of these; particles, batch and transient by the least predicted
+/// wall time: collisions for the statistics (from the study's error prefactor, scaled by the
+/// batch's measured efficiency), at least the minimum window, plus the transient, whose bias
+/// is diluted by the window, at the timed rate of that gas size. Returns the settings and the
+/// predicted collisions.
+fn recommend(
+    p: &Point,
+    level: f64,
+    knobs: &[SysKnob],
+    c_d: f64,
+    times: &BTreeMap<String, Timing>,
+    b: &Budget,
+) -> (Settings, f64) {
+    let admissible = |name: &str, level: f64| -> Vec<f64> {
+        let k = knob_of(knobs, p, name);
         let lim = k.limit(0, level);
-        // the admissible values are the reference side of the limit; the fastest of them
-        let mut ok: Vec<&SysRow> = Vec::new();
-        for r in &k.rows {
-            ok.push(r);
-            if r.value == lim {
-                break;
-            }
-        }
-        let rate = |v: f64| times.get(&format!("{name}={v}")).map_or(f64::NAN, |t| t.best);
-        match name {
-            "dtau" | "block" => {
-                ok.iter().map(|r| r.value).max_by(|a, b| rate(*a).partial_cmp(&rate(*b)).unwrap_or(std::cmp::Ordering::Less)).unwrap()
-            }
-            _ => lim,
-        }
+        let end = k.rows.iter().position(|r| r.value == lim).unwrap_or(0);
+        k.rows[..=end].iter().map(|r| r.value).collect()
     };
-    let dtau = cheapest("dtau");
-    let block = cheapest("block") as usize;
-    let transient = cheapest("transient");
-    let n_limit = cheapest("particles");
-    let stat = (c_d / level).powi(2);
-    let cost = |n: f64| -> (f64, f64) {
-        let k = 2.0;
-        let min_window = def.batch * (10.0 / k + 1.0).ceil();
-        let collisions = stat.max(n * k * min_window / 2.0) + n * k * transient / 2.0;
-        let rate = times.get(&format!("particles={n}")).map_or(f64::NAN, |t| t.best);
-        (collisions, collisions / rate)
+    let fastest = |name: &str| -> f64 {
+        admissible(name, level)
+            .into_iter()
+            .max_by(|x, y| {
+                rate_of(times, name, *x, b.big).total_cmp(&rate_of(times, name, *y, b.big))
+            })
+            .unwrap()
     };
-    let n = knob("particles")
+    let (dtau, block) = (fastest("dtau"), fastest("block") as usize);
+    // error of D/D_E per collision relative to batches of 10 (longer batches give fewer,
+    // equally noisy batch values); all batch runs had the same budget
+    let batch_knob = knob_of(knobs, p, "batch");
+    let per_collision = |r: &SysRow| r.d_err * r.collisions.sqrt();
+    let ten = batch_knob
         .rows
         .iter()
-        .map(|r| r.value)
-        .filter(|&v| v >= n_limit)
-        .min_by(|a, b| cost(*a).1.partial_cmp(&cost(*b).1).unwrap_or(std::cmp::Ordering::Greater))
-        .unwrap();
-    let s = Settings { particles: n as usize, replicas: 2, window: def.batch * 6.0, transient, dtau, block, batch: def.batch };
-    (s, cost(n).0)
+        .find(|r| r.value == 10.0)
+        .map_or(f64::NAN, per_collision);
+    let efficiency = |batch: f64| {
+        batch_knob
+            .rows
+            .iter()
+            .find(|r| r.value == batch)
+            .map_or(f64::NAN, |r| per_collision(r) / ten)
+    };
+    let k: f64 = 2.0;
+    let mut best: Option<(f64, Settings, f64)> = None;
+    for n in admissible("particles", level) {
+        // shorter batches than 10 make correlated batch values and too small error bars
+        // (pitfall 7), so the batch is only lengthened
+        for batch in admissible("batch", level)
+            .into_iter()
+            .filter(|&x| x >= 10.0)
+        {
+            let stat = (c_d * efficiency(batch) / level).powi(2);
+            // the target check needs ten batch values of D/D_E (the first batch has none)
+            let window = (2.0 * stat / (n * k)).max(batch * ((10.0 / k) + 1.0).ceil());
+            let dilution = (TRANSIENT_WINDOW / window).min(1.0);
+            let transient = *admissible("transient", level / dilution).last().unwrap();
+            let collisions = n * k * (window + transient) / 2.0;
+            let wall = collisions / rate_of(times, "particles", n, b.big);
+            if best.as_ref().is_none_or(|(w, _, _)| wall < *w) {
+                let s = Settings {
+                    particles: n as usize,
+                    replicas: k as usize,
+                    window: batch * 6.0,
+                    transient,
+                    dtau,
+                    block,
+                    batch,
+                };
+                best = Some((wall, s, collisions));
+            }
+        }
+    }
+    let (_, s, collisions) = best.expect("the references are always admissible");
+    (s, collisions)
 }
 
 /// The settings the command line uses for `--target-stderr` on the default scene
@@ -764,17 +1013,21 @@ fn cli_target_settings(st: &Study, p: &Point) -> Settings {
     }
 }
 
-fn run_recommendation(
-    st: &mut Study,
-    p: &Point,
+/// Settings to run in target mode: what they are for and what was predicted.
+struct Candidate {
     level: f64,
     kind: &'static str,
     s: Settings,
     predicted_collisions: f64,
-    reference: Meas,
-    repeats: usize,
-) -> Recommendation {
-    let runs: Vec<Run> = (0..repeats).map(|k| st.run(p, &s, Some(level), &format!("{kind} target {level} #{k}"))).collect();
+}
+
+fn run_recommendation(st: &mut Study, p: &Point, c: Candidate, knobs: &[SysKnob], repeats: usize) -> Recommendation {
+    let Candidate { level, kind, s, predicted_collisions } = c;
+    // the long run at the command line's settings
+    let reference = knob_of(knobs, p, "particles").reference[0];
+    let runs: Vec<Run> = (0..repeats)
+        .map(|k| st.run(p, &s, Some(level), &format!("{kind} target {level} #{k}")))
+        .collect();
     let dev_sigma = runs
         .iter()
         .map(|r| {
@@ -782,7 +1035,10 @@ fn run_recommendation(
             (m.mean - reference.mean).abs() / (m.se.powi(2) + reference.se.powi(2)).sqrt()
         })
         .collect();
-    Recommendation { point: p.name, level, kind, s, predicted_collisions, runs, dev_sigma }
+    let window = 2.0 * median(runs.iter().map(|r| r.window_collisions).collect())
+        / (s.particles * s.replicas) as f64;
+    let bound = systematic_bound(knobs, p, &s, window);
+    Recommendation { point: p.name, level, kind, s, predicted_collisions, runs, dev_sigma, bound }
 }
 
 // ---------------------------------------------------------------- output
@@ -790,14 +1046,21 @@ fn run_recommendation(
 fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!("{cpu}, {cores} cores available")
 }
 
 fn load() -> String {
-    std::fs::read_to_string("/proc/loadavg").map_or_else(|_| "unknown".into(), |t| t.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+    std::fs::read_to_string("/proc/loadavg").map_or_else(
+        |_| "unknown".into(),
+        |t| t.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+    )
 }
 
 fn date() -> String {
@@ -814,7 +1077,9 @@ fn sci(x: f64) -> String {
 }
 
 fn stat_csv(all: &[(Point, Vec<StatRow>)]) -> String {
-    let mut s = String::from("point,knob,value,seed,particles,replicas,window,transient,collisions,window_collisions,wall_s,collisions_per_s");
+    let mut s = String::from(
+        "point,knob,value,seed,particles,replicas,window,transient,collisions,window_collisions,wall_s,collisions_per_s",
+    );
     for o in [D, R, A20, A11] {
         write!(s, ",{0}_mean,{0}_stderr", o.key).unwrap();
     }
@@ -825,7 +1090,18 @@ fn stat_csv(all: &[(Point, Vec<StatRow>)]) -> String {
                 write!(
                     s,
                     "{},{},{},{},{},{},{},{},{},{:.0},{:.4},{:.4e}",
-                    p.name, row.knob, row.value, r.seed, r.s.particles, r.s.replicas, r.s.window, r.s.transient, r.collisions, r.window_collisions, r.wall_s, r.rate()
+                    p.name,
+                    row.knob,
+                    row.value,
+                    r.seed,
+                    r.s.particles,
+                    r.s.replicas,
+                    r.s.window,
+                    r.s.transient,
+                    r.collisions,
+                    r.window_collisions,
+                    r.wall_s,
+                    r.rate()
                 )
                 .unwrap();
                 for o in [D, R, A20, A11] {
@@ -840,14 +1116,27 @@ fn stat_csv(all: &[(Point, Vec<StatRow>)]) -> String {
 }
 
 fn sys_csv(knobs: &[SysKnob]) -> String {
-    let mut s = String::from("point,knob,value,observable,reference_mean,reference_stderr,difference,difference_stderr,bound,relative,collisions,collisions_per_s\n");
+    let mut s = String::from(
+        "point,knob,value,observable,reference_mean,reference_stderr,difference,difference_stderr,bound,relative,collisions,collisions_per_s\n",
+    );
     for k in knobs {
         for r in &k.rows {
             for (i, o) in k.obs.iter().enumerate() {
                 writeln!(
                     s,
                     "{},{},{},{},{:.8},{:.3e},{:.4e},{:.3e},{:.3e},{},{:.4e},{:.4e}",
-                    k.point, r.knob, r.value, o.key, k.reference[i].mean, k.reference[i].se, r.diff[i].0, r.diff[i].1, r.bound(i), o.relative, r.collisions, r.rate
+                    k.point,
+                    r.knob,
+                    r.value,
+                    o.key,
+                    k.reference[i].mean,
+                    k.reference[i].se,
+                    r.diff[i].0,
+                    r.diff[i].1,
+                    r.bound(i),
+                    o.relative,
+                    r.collisions,
+                    r.rate
                 )
                 .unwrap();
             }
@@ -857,14 +1146,16 @@ fn sys_csv(knobs: &[SysKnob]) -> String {
 }
 
 fn rec_csv(recs: &[Recommendation]) -> String {
-    let mut s = String::from("point,target,kind,particles,replicas,transient,dtau,block,predicted_collisions,seed,collisions,wall_s,collisions_per_s,reached,reached_rel_stderr,D_mean,D_stderr,deviation_sigma\n");
+    let mut s = String::from(
+        "point,target,kind,particles,replicas,transient,dtau,block,predicted_collisions,systematic_bound,seed,collisions,wall_s,collisions_per_s,reached,reached_rel_stderr,D_mean,D_stderr,deviation_sigma\n",
+    );
     for r in recs {
         for (run, dev) in r.runs.iter().zip(&r.dev_sigma) {
             let t = run.target.as_ref().expect("target run");
             writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{:.4e},{},{},{:.4},{:.4e},{},{:.4e},{:.6},{:.3e},{:.2}",
-                r.point, r.level, r.kind, r.s.particles, r.s.replicas, r.s.transient, r.s.dtau, r.s.block, r.predicted_collisions, run.seed,
+                "{},{},{},{},{},{},{},{},{:.4e},{:.3e},{},{},{:.4},{:.4e},{},{:.4e},{:.6},{:.3e},{:.2}",
+                r.point, r.level, r.kind, r.s.particles, r.s.replicas, r.s.transient, r.s.dtau, r.s.block, r.predicted_collisions, r.bound, run.seed,
                 run.collisions, run.wall_s, run.rate(), t.reached, t.reached_rel_stderr.unwrap_or(f64::NAN), run.get(&D).mean, run.get(&D).se, dev
             )
             .unwrap();
@@ -888,15 +1179,27 @@ struct Line {
     color: RGBColor,
 }
 
-fn plot(path: &Path, panels: &[(String, Vec<Line>, Vec<(f64, f64)>)]) -> Result<(), Box<dyn Error>> {
+/// A panel: title, knob lines, and the target runs (recommended, command-line default).
+type Panel = (String, Vec<Line>, [Vec<(f64, f64)>; 2]);
+
+fn plot(path: &Path, panels: &[Panel]) -> Result<(), Box<dyn Error>> {
     let root = SVGBackend::new(path, (560 * panels.len() as u32, 480)).into_drawing_area();
     root.fill(&WHITE)?;
     let areas = root.split_evenly((1, panels.len()));
     for ((title, lines, targets), area) in panels.iter().zip(areas) {
-        let all: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.pts.iter().copied()).chain(targets.iter().copied()).collect();
-        let (x0, x1) = all.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-        let (y0, y1) = all.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
-        let (y0, y1) = (y0.min(5e-4) * 0.7, y1.max(1.5e-2) * 1.4);
+        let all: Vec<(f64, f64)> = lines
+            .iter()
+            .flat_map(|l| l.pts.iter().copied())
+            .chain(targets.iter().flatten().copied())
+            .collect();
+        let (x0, x1) = all
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+        let (y0, y1) = all
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+        // whole decades, so that the log axis is labelled at 0.01 %, 0.1 %, 1 %, ...
+        let (y0, y1) = (10f64.powf(y0.min(5e-4).log10().floor()), 10f64.powf(y1.max(1.5e-2).log10().ceil()));
         let mut chart = ChartBuilder::on(&area)
             .caption(title, ("sans-serif", 16))
             .margin(10)
@@ -907,62 +1210,123 @@ fn plot(path: &Path, panels: &[(String, Vec<Line>, Vec<(f64, f64)>)]) -> Result<
             .configure_mesh()
             .x_desc("wall time (s)")
             .y_desc("relative stderr of D/D_E")
-            .y_label_formatter(&|y| format!("{:.2}%", 100.0 * y))
+            .y_labels(4)
+            .y_label_formatter(&|y| format!("{}%", 100.0 * y))
             .x_label_formatter(&|x| format!("{x:.2}"))
             .draw()?;
         for level in LEVELS_REL {
-            chart.draw_series(DashedLineSeries::new([(x0 * 0.7, level), (x1 * 1.4, level)], 4, 4, BLACK.mix(0.4).stroke_width(1)))?;
+            chart.draw_series(DashedLineSeries::new(
+                [(x0 * 0.7, level), (x1 * 1.4, level)],
+                4,
+                4,
+                BLACK.mix(0.4).stroke_width(1),
+            ))?;
         }
         for l in lines {
             let c = l.color;
-            let mut pts = l.pts.clone();
-            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            chart.draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?.label(l.name.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
-            });
+            // in the knob's order, so that the line follows the knob
+            let pts = l.pts.clone();
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
+                .label(l.name.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
+                });
             chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
         }
-        if !targets.is_empty() {
-            chart
-                .draw_series(targets.iter().map(|&p| TriangleMarker::new(p, 6, BLACK.filled())))?
-                .label("recommended, --target-stderr")
-                .legend(|(x, y)| TriangleMarker::new((x + 8, y), 5, BLACK.filled()));
-        }
-        chart.configure_series_labels().position(SeriesLabelPosition::LowerLeft).background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        chart
+            .draw_series(
+                targets[0]
+                    .iter()
+                    .map(|&p| TriangleMarker::new(p, 6, BLACK.filled())),
+            )?
+            .label("target run, recommended settings")
+            .legend(|(x, y)| TriangleMarker::new((x + 8, y), 5, BLACK.filled()));
+        chart
+            .draw_series(targets[1].iter().map(|&(x, y)| {
+                Rectangle::new(
+                    [(x / 1.06, y / 1.06), (x * 1.06, y * 1.06)],
+                    BLACK.stroke_width(1),
+                )
+            }))?
+            .label("target run, command-line defaults")
+            .legend(|(x, y)| {
+                Rectangle::new([(x + 4, y - 4), (x + 12, y + 4)], BLACK.stroke_width(1))
+            });
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     Ok(())
 }
 
 fn lines_for(p: &Point, stat: &[StatRow], knobs: &[SysKnob]) -> Vec<Line> {
-    let colors = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189), RGBColor(255, 127, 14)];
+    let colors = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+        RGBColor(255, 127, 14),
+    ];
     let mut lines = Vec::new();
     for (i, knob) in ["particles", "window", "replicas"].iter().enumerate() {
-        let pts = stat.iter().filter(|r| r.knob == *knob).map(|r| (r.wall(), r.err(&D))).collect();
-        lines.push(Line { name: format!("{knob} (N, W, K from the base)"), pts, color: colors[i] });
+        let pts = stat
+            .iter()
+            .filter(|r| r.knob == *knob)
+            .map(|r| (r.wall(), r.err(&D)))
+            .collect();
+        lines.push(Line {
+            name: format!("{knob} (N, W, K from the base)"),
+            pts,
+            color: colors[i],
+        });
     }
     for (i, knob) in ["dtau", "block"].iter().enumerate() {
         if let Some(k) = knobs.iter().find(|k| k.point == p.name && k.knob == *knob) {
-            // a knob run's error and wall at the same budget: what the knob costs
-            let pts = k.rows[1..].iter().map(|r| (r.collisions / r.rate, r.diff[0].1 / 2f64.sqrt())).collect();
-            lines.push(Line { name: format!("{knob} (fixed collisions)"), pts, color: colors[3 + i] });
+            // every run rescaled to the same collisions (error as 1/sqrt, wall as the rate):
+            // what the knob costs at equal work
+            let c0 = k.rows[1].collisions;
+            let pts = k
+                .rows
+                .iter()
+                .map(|r| (c0 / r.rate, r.d_err * (r.collisions / c0).sqrt()))
+                .collect();
+            lines.push(Line {
+                name: format!("{knob} (runs rescaled to {} collisions)", sci(c0)),
+                pts,
+                color: colors[3 + i],
+            });
         }
     }
     lines
 }
 
-fn report(
-    cmd: &str,
-    started: &str,
-    load0: &str,
+/// How and where the study ran.
+struct Provenance {
+    cmd: String,
+    started: String,
+    load0: String,
     wall: f64,
-    st: &Study,
-    stats: &[(Point, Vec<StatRow>)],
-    knobs: &[SysKnob],
-    times: &BTreeMap<String, Timing>,
-    recs: &[Recommendation],
-    prefactors: &[(Point, Vec<(Obs, f64)>)],
-) -> String {
+    /// Particles of the reference gas.
+    big: usize,
+}
+
+/// Everything the study measured.
+struct Findings {
+    stats: Vec<(Point, Vec<StatRow>)>,
+    knobs: Vec<SysKnob>,
+    times: BTreeMap<String, Timing>,
+    recs: Vec<Recommendation>,
+    prefactors: Vec<(Point, Vec<(Obs, f64)>)>,
+}
+
+fn report(pv: &Provenance, st: &Study, f: &Findings) -> String {
+    let Provenance { cmd, started, load0, wall, big } = pv;
+    let Findings { stats, knobs, times, recs, prefactors } = f;
     let mut m = String::new();
     let w = &mut m;
     writeln!(w, "# Accuracy and cost of `dsmc` (issue 8)\n").unwrap();
@@ -972,31 +1336,75 @@ fn report(
 
     // -------- statistics
     writeln!(w, "## 1. Statistical error against work\n").unwrap();
-    writeln!(w, "Each knob is varied from one base setting (N = {} particles, window W = {} collisions per particle, K = 2 replicas, transient 30, dtau 1, blocks of 4096), each setting with several seeds; the error is the root mean square of the seeds' reported errors, the wall time their median. Work = collisions in the window.\n",
-        stats[0].1.iter().find(|r| r.knob == "particles" && r.value as usize == stats[0].1[2].runs[0].s.particles).map_or(0, |r| r.runs[0].s.particles),
-        stats[0].1[0].runs[0].s.window).unwrap();
+    let base = |knob: &str| {
+        stats[0]
+            .1
+            .iter()
+            .find(|r| r.knob == knob)
+            .map(|r| r.runs[0].s.clone())
+            .expect("stat rows")
+    };
+    writeln!(w, "Each knob is varied from one base setting (N = {} particles, window W = {} collisions per particle, K = 2 replicas, transient 30, dtau 1, blocks of 4096), each setting with {} seeds (paper point; hard point up to 3); the error is the root mean square of the seeds' reported errors, the wall time their median. Work = collisions in the window.\n",
+        base("window").particles, base("particles").window, stats[0].1[0].runs.len()).unwrap();
     for (p, rows) in stats {
         writeln!(w, "### {}\n", p.label).unwrap();
         writeln!(w, "| knob | value | N | K | W | collisions in window | wall (s, median) | D/D_E | r | a20 | a11 |").unwrap();
-        writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |").unwrap();
+        writeln!(
+            w,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        )
+        .unwrap();
         for r in rows {
             let s = &r.runs[0].s;
-            writeln!(w, "| {} | {} | {} | {} | {} | {} | {:.3} | {} | {} | {} | {} |", r.knob, r.value, s.particles, s.replicas, s.window, sci(r.work()), r.wall(),
-                D.fmt(r.err(&D)), R.fmt(r.err(&R)), A20.fmt(r.err(&A20)), A11.fmt(r.err(&A11))).unwrap();
+            writeln!(
+                w,
+                "| {} | {} | {} | {} | {} | {} | {:.3} | {} | {} | {} | {} |",
+                r.knob,
+                r.value,
+                s.particles,
+                s.replicas,
+                s.window,
+                sci(r.work()),
+                r.wall(),
+                D.fmt(r.err(&D)),
+                R.fmt(r.err(&R)),
+                A20.fmt(r.err(&A20)),
+                A11.fmt(r.err(&A11))
+            )
+            .unwrap();
         }
         writeln!(w, "\nFitted exponent p of error ∝ work^p (expected -1/2) and, for D/D_E, of error ∝ wall^p:\n").unwrap();
-        writeln!(w, "| knob | D/D_E vs work | r vs work | a20 vs work | a11 vs work | D/D_E vs wall |").unwrap();
+        writeln!(
+            w,
+            "| knob | D/D_E vs work | r vs work | a20 vs work | a11 vs work | D/D_E vs wall |"
+        )
+        .unwrap();
         writeln!(w, "| --- | --- | --- | --- | --- | --- |").unwrap();
         let mut all_knobs: Vec<&str> = vec!["particles", "window", "replicas"];
         all_knobs.push("all");
         for knob in all_knobs {
-            let sel: Vec<&StatRow> = rows.iter().filter(|r| knob == "all" || r.knob == knob).collect();
+            let sel: Vec<&StatRow> = rows
+                .iter()
+                .filter(|r| knob == "all" || r.knob == knob)
+                .collect();
             let fit = |o: &Obs, by_wall: bool| {
-                let pts: Vec<(f64, f64)> = sel.iter().map(|r| (if by_wall { r.wall() } else { r.work() }, r.err(o))).collect();
+                let pts: Vec<(f64, f64)> = sel
+                    .iter()
+                    .map(|r| (if by_wall { r.wall() } else { r.work() }, r.err(o)))
+                    .collect();
                 let (s, e) = loglog_slope(&pts);
                 format!("{s:.3} ± {e:.3}")
             };
-            writeln!(w, "| {knob} | {} | {} | {} | {} | {} |", fit(&D, false), fit(&R, false), fit(&A20, false), fit(&A11, false), fit(&D, true)).unwrap();
+            writeln!(
+                w,
+                "| {knob} | {} | {} | {} | {} | {} |",
+                fit(&D, false),
+                fit(&R, false),
+                fit(&A20, false),
+                fit(&A11, false),
+                fit(&D, true)
+            )
+            .unwrap();
         }
         write!(w, "\nHonesty of the error bars: scatter of the seeds' means over their reported errors, pooled over all settings (1 if honest; ± about 1/sqrt(2 dof)):").unwrap();
         for o in [D, R, A20, A11] {
@@ -1008,21 +1416,49 @@ fn report(
         if let Some((_, pf)) = prefactors.iter().find(|(q, _)| q.name == p.name) {
             write!(w, "Error of a run of C collisions in the window, error = c / sqrt(C), c from all runs above:").unwrap();
             for (o, c) in pf {
-                write!(w, " {} c = {:.3}{};", o.label, c, if o.relative { "" } else { " (absolute)" }).unwrap();
+                write!(
+                    w,
+                    " {} c = {:.3}{};",
+                    o.label,
+                    c,
+                    if o.relative { "" } else { " (absolute)" }
+                )
+                .unwrap();
             }
             let c = pf[0].1;
-            writeln!(w, " so D/D_E to 1 %, 0.3 %, 0.1 % needs {}, {}, {} collisions in the window.\n", sci((c / 1e-2).powi(2)), sci((c / 3e-3).powi(2)), sci((c / 1e-3).powi(2))).unwrap();
+            writeln!(
+                w,
+                " so D/D_E to 1 %, 0.3 %, 0.1 % needs {}, {}, {} collisions in the window.\n",
+                sci((c / 1e-2).powi(2)),
+                sci((c / 3e-3).powi(2)),
+                sci((c / 1e-3).powi(2))
+            )
+            .unwrap();
         }
     }
 
     // -------- timing
     writeln!(w, "## 2. Collision rate of each setting\n").unwrap();
-    writeln!(w, "Short runs of the paper point (N = 1e5, 2 replicas, dtau 1, blocks of 4096 unless stated), timed in interleaved rounds; best and median collisions/s over the rounds, and the best relative to the default.\n").unwrap();
-    writeln!(w, "| setting | best collisions/s | median | best / default |").unwrap();
+    writeln!(w, "Short runs of the paper point (N = {big}, 2 replicas, dtau 1, blocks of 4096 unless stated), timed in interleaved rounds; best and median collisions/s over the rounds, and the best relative to the default.\n").unwrap();
+    writeln!(
+        w,
+        "| setting | best collisions/s | median | best / default |"
+    )
+    .unwrap();
     writeln!(w, "| --- | --- | --- | --- |").unwrap();
-    let def_rate = times.get("particles=100000").map_or(f64::NAN, |t| t.best);
+    let def_rate = times
+        .get(&format!("particles={big}"))
+        .map_or(f64::NAN, |t| t.best);
     for t in times.values() {
-        writeln!(w, "| {} | {} | {} | {:.2} |", t.label, sci(t.best), sci(t.median), t.best / def_rate).unwrap();
+        writeln!(
+            w,
+            "| {} | {} | {} | {:.2} |",
+            t.label,
+            sci(t.best),
+            sci(t.median),
+            t.best / def_rate
+        )
+        .unwrap();
     }
     writeln!(w).unwrap();
 
@@ -1031,25 +1467,59 @@ fn report(
     writeln!(w, "Each knob value against a reference run (the first row of each table), difference ± its standard error (both runs' errors combined). The bound is |difference| + 2 stderr: the systematic error is smaller than a statistical error A where its bound is below A. Rows are ordered from the reference outwards.\n").unwrap();
     for k in knobs {
         writeln!(w, "### {} — {} ({})\n", k.point, k.knob, k.what).unwrap();
-        write!(w, "| {} | collisions | collisions/s |", k.knob).unwrap();
+        write!(
+            w,
+            "| {} | collisions | collisions/s | stderr of D/D_E (this run) |",
+            k.knob
+        )
+        .unwrap();
         for o in &k.obs {
             write!(w, " Δ{} | bound |", o.label).unwrap();
         }
         writeln!(w).unwrap();
-        writeln!(w, "|{}", " --- |".repeat(3 + 2 * k.obs.len())).unwrap();
+        writeln!(w, "|{}", " --- |".repeat(4 + 2 * k.obs.len())).unwrap();
         for (j, r) in k.rows.iter().enumerate() {
-            write!(w, "| {}{} | {} | {} |", r.value, if j == 0 { " (ref)" } else { "" }, sci(r.collisions), sci(r.rate)).unwrap();
+            write!(
+                w,
+                "| {}{} | {} | {} | {} |",
+                r.value,
+                if j == 0 { " (ref)" } else { "" },
+                sci(r.collisions),
+                sci(r.rate),
+                D.fmt(r.d_err)
+            )
+            .unwrap();
             for (i, o) in k.obs.iter().enumerate() {
                 if j == 0 {
-                    write!(w, " {:.5} ± {:.5} | |", k.reference[i].mean, k.reference[i].se).unwrap();
+                    write!(
+                        w,
+                        " {:.5} ± {:.5} | |",
+                        k.reference[i].mean, k.reference[i].se
+                    )
+                    .unwrap();
                 } else {
-                    let flag = if r.diff[i].0.abs() > 3.0 * r.diff[i].1 { " **" } else { "" };
-                    write!(w, " {} ± {}{flag} | {} |", o.fmt(r.diff[i].0), o.fmt(r.diff[i].1), o.fmt(r.bound(i))).unwrap();
+                    let flag = if r.diff[i].0.abs() > 3.0 * r.diff[i].1 {
+                        " **"
+                    } else {
+                        ""
+                    };
+                    write!(
+                        w,
+                        " {} ± {}{flag} | {} |",
+                        o.fmt(r.diff[i].0),
+                        o.fmt(r.diff[i].1),
+                        o.fmt(r.bound(i))
+                    )
+                    .unwrap();
                 }
             }
             writeln!(w).unwrap();
         }
-        writeln!(w, "\n(** resolved: |Δ| > 3 stderr; the reference row gives the reference's values)\n").unwrap();
+        writeln!(
+            w,
+            "\n(** resolved: |Δ| > 3 stderr; the reference row gives the reference's values)\n"
+        )
+        .unwrap();
         if k.point == "thermostat" {
             for (i, o) in k.obs.iter().enumerate() {
                 let (b, e, chi) = dtau2_fit(k, i);
@@ -1065,43 +1535,82 @@ fn report(
     for k in knobs {
         for (i, o) in k.obs.iter().enumerate() {
             let l = o.levels();
-            writeln!(w, "| {} | {} | {} | {} | {} | {} | {} |", k.point, k.knob, o.label, k.limit(i, l[0]), k.limit(i, l[1]), k.limit(i, l[2]),
-                k.detected(i).map_or("not resolved".into(), |v| v.to_string())).unwrap();
+            writeln!(
+                w,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                k.point,
+                k.knob,
+                o.label,
+                k.limit(i, l[0]),
+                k.limit(i, l[1]),
+                k.limit(i, l[2]),
+                k.detected(i)
+                    .map_or("not resolved".into(), |v| v.to_string())
+            )
+            .unwrap();
         }
     }
     writeln!(w).unwrap();
 
     // -------- recommendation
     writeln!(w, "## 4. What an accuracy in D/D_E costs\n").unwrap();
-    writeln!(w, "`recommended`: every knob at its cheapest value whose bound in D/D_E is below the target, N chosen for the least predicted wall time, 2 replicas; `cli default`: the default scene under `--target-stderr` (`Scene::adjust_for_target`). Each ran in target mode (`run_with` with a target, as `--target-stderr`), repeated with new seeds; collisions and wall time are medians over the repeats (min in brackets); deviation = |D/D_E - reference| in combined stderr, largest over the repeats (reference: the long N = 1e5 run of section 3).\n").unwrap();
-    writeln!(w, "| point | target | settings | N | transient | dtau | block | predicted collisions | collisions | wall s (min) | reached | max deviation |").unwrap();
-    writeln!(w, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |").unwrap();
+    writeln!(w, "`recommended`: the settings of `recommend` (each knob from its reference up to its limit at the target, section 3; dtau and block at the fastest of these; N, batch and transient for the least predicted wall time, the transient's bias diluted by the window; 2 replicas); `cli default`: the default scene under `--target-stderr` (`Scene::adjust_for_target`). Each ran in target mode (`run_with` with a target, as `--target-stderr`), repeated with new seeds: collisions and wall time are medians over the repeats (min in brackets). Systematic bound: root sum of squares of the knobs' bounds in D/D_E at these settings (0 at a reference; transient scaled by {TRANSIENT_WINDOW}/window), relative to the references of section 3. Deviation: |D/D_E - reference| in combined stderr, largest over the repeats (reference: the long N = {big} run at the command line's settings).\n").unwrap();
+    writeln!(w, "| point | target | settings | N | transient | dtau | block | batch | systematic bound | predicted collisions | collisions | wall s (min) | reached | max deviation |").unwrap();
+    writeln!(
+        w,
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    )
+    .unwrap();
     for r in recs {
         let coll = median(r.runs.iter().map(|x| x.collisions as f64).collect());
         let wall = median(r.runs.iter().map(|x| x.wall_s).collect());
         let wmin = r.runs.iter().map(|x| x.wall_s).fold(f64::MAX, f64::min);
-        let reached = r.runs.iter().filter(|x| x.target.as_ref().is_some_and(|t| t.reached)).count();
+        let reached = r
+            .runs
+            .iter()
+            .filter(|x| x.target.as_ref().is_some_and(|t| t.reached))
+            .count();
         let dev = r.dev_sigma.iter().copied().fold(0.0, f64::max);
-        writeln!(w, "| {} | {} % | {} | {} | {} | {} | {} | {} | {} | {:.3} ({:.3}) | {}/{} | {:.2} |", r.point, 100.0 * r.level, r.kind, r.s.particles, r.s.transient, r.s.dtau, r.s.block,
+        writeln!(w, "| {} | {} % | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.3} ({:.3}) | {}/{} | {:.2} |", r.point, 100.0 * r.level, r.kind, r.s.particles, r.s.transient, r.s.dtau, r.s.block, r.s.batch,
+            if r.bound.is_nan() { "not studied".into() } else { D.fmt(r.bound) },
             if r.kind == "recommended" { sci(r.predicted_collisions) } else { "".into() }, sci(coll), wall, wmin, reached, r.runs.len(), dev).unwrap();
     }
-    writeln!(w).unwrap();
-    writeln!(w, "Files: `stat.csv` (every run of section 1), `timing.csv`, `systematic.csv` (every difference), `recommendation.csv`, `error_vs_wall.svg` (error of D/D_E against wall time, one line per knob; triangles: the recommended target runs; dashed: 1 %, 0.3 %, 0.1 %).").unwrap();
+    let devs: Vec<f64> = recs
+        .iter()
+        .flat_map(|r| r.dev_sigma.iter().copied())
+        .collect();
+    let rms = (devs.iter().map(|d| d * d).sum::<f64>() / devs.len() as f64).sqrt();
+    writeln!(w, "\nRoot mean square of the deviations over all {} target runs: {rms:.2} stderr (1 if the error bar at which a target run stops is honest; stopping at the first batch below the target favours a low error estimate).\n", devs.len()).unwrap();
+    writeln!(w, "Files: `stat.csv` (every run of section 1), `timing.csv`, `systematic.csv` (every difference), `recommendation.csv`, `error_vs_wall.svg` (error of D/D_E against wall time, one line per knob; triangles and squares: the target runs of section 4; dashed: 1 %, 0.3 %, 0.1 %).").unwrap();
     m
 }
 
 fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
     let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from(if args.quick { "validation/accuracy/quick" } else { "validation/accuracy" })
+        PathBuf::from(if args.quick {
+            "validation/accuracy/quick"
+        } else {
+            "validation/accuracy"
+        })
     });
     std::fs::create_dir_all(&out)?;
-    let cmd = format!(
-        "cargo run --release --example accuracy_cost --{}",
-        std::env::args().skip(1).map(|a| format!(" {a}")).collect::<String>()
-    );
+    let given: Vec<String> = std::env::args().skip(1).collect();
+    let cmd = match given.is_empty() {
+        true => "cargo run --release --example accuracy_cost".to_string(),
+        false => format!(
+            "cargo run --release --example accuracy_cost -- {}",
+            given.join(" ")
+        ),
+    };
     let (started, load0, t0) = (date(), load(), Instant::now());
-    let mut st = Study { threads: args.threads, next_seed: 1, runs: 0, collisions: 0, cache: BTreeMap::new() };
+    let mut st = Study {
+        threads: args.threads,
+        next_seed: 1,
+        runs: 0,
+        collisions: 0,
+        cache: BTreeMap::new(),
+    };
     let full = Budget::new(args.quick, args.scale);
     let half = full.halved();
 
@@ -1114,16 +1623,31 @@ fn main() -> Result<(), Box<dyn Error>> {
     }
     knobs.extend(systematics(&mut st, &THERMO, &half));
 
-    let prefactors: Vec<(Point, Vec<(Obs, f64)>)> =
-        stats.iter().map(|(p, rows)| (*p, [D, R, A20, A11].iter().map(|o| (*o, prefactor(rows, o))).collect())).collect();
+    let prefactors: Vec<(Point, Vec<(Obs, f64)>)> = stats
+        .iter()
+        .map(|(p, rows)| {
+            (
+                *p,
+                [D, R, A20, A11]
+                    .iter()
+                    .map(|o| (*o, prefactor(rows, o)))
+                    .collect(),
+            )
+        })
+        .collect();
     let mut recs = Vec::new();
     for (p, pf) in &prefactors {
-        let reference = st.cache.iter().find(|(k, _)| k.starts_with(&format!("{}:N100000/K2/dtau1/G4096/t030", p.name))).map(|(_, r)| r.get(&D)).expect("reference run");
-        for level in LEVELS_REL {
-            let (s, predicted) = recommend(p, level, &knobs, pf[0].1, &times);
-            recs.push(run_recommendation(&mut st, p, level, "recommended", s, predicted, reference, full.repeats));
-            let cli = cli_target_settings(&st, p);
-            recs.push(run_recommendation(&mut st, p, level, "cli default", cli, f64::NAN, reference, full.repeats));
+        let levels: &[f64] = if args.quick {
+            &LEVELS_REL[..1]
+        } else {
+            &LEVELS_REL
+        };
+        for &level in levels {
+            let (s, predicted) = recommend(p, level, &knobs, pf[0].1, &times, &full);
+            let best = Candidate { level, kind: "recommended", s, predicted_collisions: predicted };
+            recs.push(run_recommendation(&mut st, p, best, &knobs, full.repeats));
+            let cli = Candidate { level, kind: "cli default", s: cli_target_settings(&st, p), predicted_collisions: f64::NAN };
+            recs.push(run_recommendation(&mut st, p, cli, &knobs, full.repeats));
         }
     }
 
@@ -1132,20 +1656,32 @@ fn main() -> Result<(), Box<dyn Error>> {
     std::fs::write(out.join("systematic.csv"), sys_csv(&knobs))?;
     std::fs::write(out.join("timing.csv"), timing_csv(&times))?;
     std::fs::write(out.join("recommendation.csv"), rec_csv(&recs))?;
-    let panels: Vec<(String, Vec<Line>, Vec<(f64, f64)>)> = stats
+    let panels: Vec<Panel> = stats
         .iter()
         .map(|(p, rows)| {
-            let targets = recs
-                .iter()
-                .filter(|r| r.point == p.name && r.kind == "recommended")
-                .flat_map(|r| r.runs.iter().map(|x| (x.wall_s, x.get(&D).se / x.get(&D).mean)))
-                .collect();
-            (p.label.to_string(), lines_for(p, rows, &knobs), targets)
+            let targets = |kind: &str| {
+                recs.iter()
+                    .filter(|r| r.point == p.name && r.kind == kind)
+                    .flat_map(|r| r.runs.iter().map(|x| (x.wall_s, x.err(&D))))
+                    .collect::<Vec<_>>()
+            };
+            (
+                p.label.to_string(),
+                lines_for(p, rows, &knobs),
+                [targets("recommended"), targets("cli default")],
+            )
         })
         .collect();
     plot(&out.join("error_vs_wall.svg"), &panels)?;
-    let md = report(&cmd, &started, &load0, wall, &st, &stats, &knobs, &times, &recs, &prefactors);
+    let pv = Provenance { cmd, started, load0, wall, big: full.big };
+    let findings = Findings { stats, knobs, times, recs, prefactors };
+    let md = report(&pv, &st, &findings);
     std::fs::write(out.join("accuracy.md"), md)?;
-    eprintln!("accuracy_cost: {} runs, {:.3e} collisions, {wall:.0} s; wrote {}", st.runs, st.collisions as f64, out.display());
+    eprintln!(
+        "accuracy_cost: {} runs, {:.3e} collisions, {wall:.0} s; wrote {}",
+        st.runs,
+        st.collisions as f64,
+        out.display()
+    );
     Ok(())
 }

@@ -20,7 +20,7 @@
 //! against a single block holding the whole gas (the exact Kac process). Displacements are
 //! advanced lazily from each particle's last collision, so they are exact too.
 
-use crate::model::{collide_rough, collide_smooth, sample_contact_direction, Material};
+use crate::model::{Material, collide_rough, collide_smooth, sample_contact_direction};
 use crate::observe::{BlockMoments, Sum};
 use crate::rng::Rng;
 use rand::{Rng as _, RngExt};
@@ -149,7 +149,10 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
     assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
     assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g) && b.t.len() == g));
-    let mut st = CollisionStats { s2_at: Vec::with_capacity(checkpoints + 1), ..Default::default() };
+    let mut st = CollisionStats {
+        s2_at: Vec::with_capacity(checkpoints + 1),
+        ..Default::default()
+    };
     let mut s2 = start.s2;
     if g < 2 {
         st.s2_at.resize(checkpoints + 1, s2);
@@ -179,8 +182,16 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
         // SAFETY: `candidate` returns indices below `g`, the common length of every array here.
         let load = |i: usize, j: usize| unsafe {
             (
-                [*b.v[0].get_unchecked(i), *b.v[1].get_unchecked(i), *b.v[2].get_unchecked(i)],
-                [*b.v[0].get_unchecked(j), *b.v[1].get_unchecked(j), *b.v[2].get_unchecked(j)],
+                [
+                    *b.v[0].get_unchecked(i),
+                    *b.v[1].get_unchecked(i),
+                    *b.v[2].get_unchecked(i),
+                ],
+                [
+                    *b.v[0].get_unchecked(j),
+                    *b.v[1].get_unchecked(j),
+                    *b.v[2].get_unchecked(j),
+                ],
             )
         };
         let (v1, v2) = load(i, j);
@@ -241,8 +252,16 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             let [sx, sy, sz] = &mut b.s;
             let (sx, sy, sz) = (&mut **sx, &mut **sy, &mut **sz);
             unsafe {
-                let mut s1 = [*sx.get_unchecked(i), *sy.get_unchecked(i), *sz.get_unchecked(i)];
-                let mut s2v = [*sx.get_unchecked(j), *sy.get_unchecked(j), *sz.get_unchecked(j)];
+                let mut s1 = [
+                    *sx.get_unchecked(i),
+                    *sy.get_unchecked(i),
+                    *sz.get_unchecked(i),
+                ];
+                let mut s2v = [
+                    *sx.get_unchecked(j),
+                    *sy.get_unchecked(j),
+                    *sz.get_unchecked(j),
+                ];
                 collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
                 // swap slots: particle i moves to slot j and vice versa
                 *sx.get_unchecked_mut(j) = s1[0];
@@ -257,7 +276,12 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
         }
         if TRACK {
             let bt = &mut *b.t;
-            for (xk, pk, (&w1, &w2)) in b.x.iter_mut().zip(b.p.iter_mut()).zip(v1.iter().zip(&v2)).map(|((x, p), w)| (x, p, w)) {
+            for (xk, pk, (&w1, &w2)) in
+                b.x.iter_mut()
+                    .zip(b.p.iter_mut())
+                    .zip(v1.iter().zip(&v2))
+                    .map(|((x, p), w)| (x, p, w))
+            {
                 unsafe {
                     let xi = *xk.get_unchecked(i) + w1 * (t - *bt.get_unchecked(i));
                     let xj = *xk.get_unchecked(j) + w2 * (t - *bt.get_unchecked(j));
@@ -281,7 +305,10 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             *b.v[1].get_unchecked_mut(i) = c[1];
             *b.v[2].get_unchecked_mut(i) = c[2];
         }
-        let (a2, c2) = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2], c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        let (a2, c2) = (
+            a[0] * a[0] + a[1] * a[1] + a[2] * a[2],
+            c[0] * c[0] + c[1] * c[1] + c[2] * c[2],
+        );
         s2 += (a2 + c2) - gg_sum(v1, v2);
         let m2 = a2.max(c2);
         if m2 > vmax2 {
@@ -328,7 +355,10 @@ struct TwoSum<const L: usize> {
 
 impl<const L: usize> Default for TwoSum<L> {
     fn default() -> Self {
-        TwoSum { hi: [0.0; L], lo: [0.0; L] }
+        TwoSum {
+            hi: [0.0; L],
+            lo: [0.0; L],
+        }
     }
 }
 
@@ -433,12 +463,17 @@ pub fn prepare_block<const SPIN: bool>(
     };
     // LANES particles at a time; a short last group is padded with particles at rest, whose
     // terms are exact zeros (and which are neither stored nor kicked).
-    let mut group = |v, s, m| prepare_group::<SPIN>(&mut acc, &mut p, v, s, m, lambda, shift, &mut kick);
+    let mut group =
+        |v, s, m| prepare_group::<SPIN>(&mut acc, &mut p, v, s, m, lambda, shift, &mut kick);
     let full = n - n % LANES;
     for i0 in (0..full).step_by(LANES) {
         let load = |a: &[f64]| -> Lanes { a[i0..i0 + LANES].try_into().unwrap() };
         let v = [load(vv[0]), load(vv[1]), load(vv[2])];
-        let s = if SPIN { [load(ss[0]), load(ss[1]), load(ss[2])] } else { [[0.0; LANES]; 3] };
+        let s = if SPIN {
+            [load(ss[0]), load(ss[1]), load(ss[2])]
+        } else {
+            [[0.0; LANES]; 3]
+        };
         let (v, s) = group(v, s, LANES);
         for k in 0..3 {
             vv[k][i0..i0 + LANES].copy_from_slice(&v[k]);
@@ -450,7 +485,11 @@ pub fn prepare_block<const SPIN: bool>(
     for i in full..n {
         let pad = |a: &[f64]| -> Lanes { lanes(|l| if l == 0 { a[i] } else { 0.0 }) };
         let v = [pad(vv[0]), pad(vv[1]), pad(vv[2])];
-        let s = if SPIN { [pad(ss[0]), pad(ss[1]), pad(ss[2])] } else { [[0.0; LANES]; 3] };
+        let s = if SPIN {
+            [pad(ss[0]), pad(ss[1]), pad(ss[2])]
+        } else {
+            [[0.0; LANES]; 3]
+        };
         let (v, s) = group(v, s, 1);
         for k in 0..3 {
             vv[k][i] = v[k][0];
@@ -476,7 +515,15 @@ fn prepare_group<const SPIN: bool>(
     shift: [f64; 3],
     kick: &mut Option<(f64, &mut Rng)>,
 ) -> ([Lanes; 3], [Lanes; 3]) {
-    let mut v: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| if l < m { lambda * (v[k][l] - shift[k]) } else { 0.0 }));
+    let mut v: [Lanes; 3] = std::array::from_fn(|k| {
+        lanes(|l| {
+            if l < m {
+                lambda * (v[k][l] - shift[k])
+            } else {
+                0.0
+            }
+        })
+    });
     let mut v2 = lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l]);
     acc.add_v(v, v2);
     let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * s[k][l]));

@@ -5,16 +5,18 @@
 //! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
 //! displacement of PHYSICS.md is `X~ = X 2 sqrt(2/pi)` (because `v_T tau_c` is constant).
 
-use super::block::{collide_block, prepare_block, BlockView, CollisionStats};
+use super::block::{BlockView, CollisionStats, collide_block, prepare_block};
 use crate::gas::Gas;
 use crate::model::Material;
-use crate::observe::{Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot};
-use crate::rng::{stream, Purpose, Rng};
+use crate::observe::{
+    Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot,
+};
+use crate::rng::{Purpose, Rng, stream};
 use rand::{Rng as _, RngExt};
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// What drives the gas besides collisions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,14 +100,25 @@ impl DsmcConfig {
 #[derive(Clone, Debug, PartialEq)]
 pub enum RunError {
     /// A non-finite value appeared in the state.
-    NonFinite { replica: u64, step: u64, quantity: &'static str },
+    NonFinite {
+        replica: u64,
+        step: u64,
+        quantity: &'static str,
+    },
 }
 
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            RunError::NonFinite { replica, step, quantity } => {
-                write!(f, "non-finite {quantity} in replica {replica} at step {step}")
+            RunError::NonFinite {
+                replica,
+                step,
+                quantity,
+            } => {
+                write!(
+                    f,
+                    "non-finite {quantity} in replica {replica} at step {step}"
+                )
             }
         }
     }
@@ -130,7 +143,11 @@ struct Layout {
 impl Layout {
     fn new(n: usize, target: usize) -> Self {
         let m = (n as f64 / target.max(2) as f64).round().max(1.0) as usize;
-        Layout { m, base: n / m, rem: n % m }
+        Layout {
+            m,
+            base: n / m,
+            rem: n % m,
+        }
     }
     fn start(&self, b: usize) -> usize {
         b * self.base + b.min(self.rem)
@@ -157,7 +174,11 @@ fn views<'a>(gas: &'a mut Gas, lay: &Layout) -> Vec<BlockView<'a>> {
     let Gas { v, s, x, p, t } = gas;
     let it3 = |arr: &'a mut [Vec<f64>; 3]| {
         let [a, b, c] = arr;
-        (split(a, lay).into_iter(), split(b, lay).into_iter(), split(c, lay).into_iter())
+        (
+            split(a, lay).into_iter(),
+            split(b, lay).into_iter(),
+            split(c, lay).into_iter(),
+        )
     };
     let (mut v0, mut v1, mut v2) = it3(v);
     let (mut s0, mut s1, mut s2) = it3(s);
@@ -238,15 +259,28 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
             view.p[k].fill(0.0);
         }
     }
-    let mut noise = (plan.kick_sd > 0.0).then(|| stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64));
+    let mut noise = (plan.kick_sd > 0.0)
+        .then(|| stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64));
     if cfg.fault_nan_step == Some(plan.step) && b == 0 && !view.is_empty() {
         view.v[0][0] = f64::NAN;
     }
-    let prep = prepare_block::<SPIN>(view, plan.lambda, plan.shift, noise.as_mut().map(|r| (plan.kick_sd, r)));
+    let prep = prepare_block::<SPIN>(
+        view,
+        plan.lambda,
+        plan.shift,
+        noise.as_mut().map(|r| (plan.kick_sd, r)),
+    );
     rep.moments = prep.moments;
     rep.kick = prep.kick;
     let mut rng = stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64);
-    rep.coll = collide_block::<SPIN, TRACK>(&cfg.material, view, prep.start, plan.dt, CHECKPOINTS, &mut rng);
+    rep.coll = collide_block::<SPIN, TRACK>(
+        &cfg.material,
+        view,
+        prep.start,
+        plan.dt,
+        CHECKPOINTS,
+        &mut rng,
+    );
     if TRACK {
         close_tracks(view, plan, &mut rep);
     }
@@ -273,7 +307,11 @@ fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport
     for i in 0..n {
         let tau = plan.dt - t[i];
         t[i] = 0.0;
-        let d = [x[0][i] + v[0][i] * tau, x[1][i] + v[1][i] * tau, x[2][i] + v[2][i] * tau];
+        let d = [
+            x[0][i] + v[0][i] * tau,
+            x[1][i] + v[1][i] * tau,
+            x[2][i] + v[2][i] * tau,
+        ];
         let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         x2s += d2;
         if plan.segment_end {
@@ -304,7 +342,14 @@ fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport
 /// copied: the per-particle clocks `t` are 0 between steps in every array (the closing pass
 /// resets them; new arrays start at 0), and `x` is 0 after a step that closed an MSD segment
 /// (and, like `p`, is cleared anyway at the window start).
-fn gather(a: &Gas, lay: &Layout, offsets: &[usize], b: usize, view: &mut BlockView<'_>, plan: &StepPlan) {
+fn gather(
+    a: &Gas,
+    lay: &Layout,
+    offsets: &[usize],
+    b: usize,
+    view: &mut BlockView<'_>,
+    plan: &StepPlan,
+) {
     let k = offsets.len();
     let copy = |dst: &mut [f64], srcv: &[f64]| {
         if dst.is_empty() {
@@ -359,7 +404,9 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
         Start::Bimodal => {
             for i in 0..n {
                 let v = [gas.v[0][i], gas.v[1][i], gas.v[2][i]];
-                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(f64::MIN_POSITIVE);
+                let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                    .sqrt()
+                    .max(f64::MIN_POSITIVE);
                 let speed = if i % 2 == 0 { 1.0 } else { 0.25 };
                 for k in 0..3 {
                     gas.v[k][i] = speed * v[k] / len;
@@ -373,7 +420,9 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
     }
     let v2 = crate::observe::Sum::of((0..3).flat_map(|k| gas.v[k].iter().map(|x| x * x)));
     let f = (3.0 * n as f64 / v2).sqrt();
-    gas.v.iter_mut().for_each(|a| a.iter_mut().for_each(|x| *x *= f));
+    gas.v
+        .iter_mut()
+        .for_each(|a| a.iter_mut().for_each(|x| *x *= f));
     if cfg.spin {
         let mut rng = stream(cfg.seed, replica, Purpose::InitSpin, 0, 0);
         for k in 0..3 {
@@ -383,8 +432,14 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
         }
         // R = q <s^2>/3 = r0
         let s2 = crate::observe::Sum::of((0..3).flat_map(|k| gas.s[k].iter().map(|x| x * x)));
-        let f = if s2 > 0.0 { (3.0 * n as f64 * cfg.r0 / (cfg.material.q * s2)).sqrt() } else { 0.0 };
-        gas.s.iter_mut().for_each(|a| a.iter_mut().for_each(|x| *x *= f));
+        let f = if s2 > 0.0 {
+            (3.0 * n as f64 * cfg.r0 / (cfg.material.q * s2)).sqrt()
+        } else {
+            0.0
+        };
+        gas.s
+            .iter_mut()
+            .for_each(|a| a.iter_mut().for_each(|x| *x *= f));
     }
     gas
 }
@@ -496,7 +551,12 @@ impl Replica {
         self.rec
     }
 
-    fn advance_impl<const SPIN: bool, const TRACK: bool>(&mut self, cfg: &DsmcConfig, ctl: &Control, batches: usize) {
+    fn advance_impl<const SPIN: bool, const TRACK: bool>(
+        &mut self,
+        cfg: &DsmcConfig,
+        ctl: &Control,
+        batches: usize,
+    ) {
         let n = cfg.particles;
         let nf = n as f64;
         let lay = Layout::new(n, cfg.block_size);
@@ -542,7 +602,9 @@ impl Replica {
             };
             let offsets: Vec<usize> = if lay.m > 1 {
                 let mut r = stream(cfg.seed, replica, Purpose::Mixing, step, 0);
-                (0..chunks).map(|_| ((r.next_u64() as u128 * lay.m as u128) >> 64) as usize).collect()
+                (0..chunks)
+                    .map(|_| ((r.next_u64() as u128 * lay.m as u128) >> 64) as usize)
+                    .collect()
             } else {
                 Vec::new()
             };
@@ -551,13 +613,17 @@ impl Replica {
                 let out = views(&mut self.scratch, &lay)
                     .into_par_iter()
                     .enumerate()
-                    .map(|(b, mut view)| block_step::<SPIN, TRACK>(cfg, replica, b, &mut view, Some(src), &plan))
+                    .map(|(b, mut view)| {
+                        block_step::<SPIN, TRACK>(cfg, replica, b, &mut view, Some(src), &plan)
+                    })
                     .collect();
                 std::mem::swap(&mut self.gas, &mut self.scratch);
                 out
             } else {
                 let mut vs = views(&mut self.gas, &lay);
-                vec![block_step::<SPIN, TRACK>(cfg, replica, 0, &mut vs[0], None, &plan)]
+                vec![block_step::<SPIN, TRACK>(
+                    cfg, replica, 0, &mut vs[0], None, &plan,
+                )]
             };
             // --- combine, in block order (deterministic whatever the thread count)
             let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
@@ -578,7 +644,10 @@ impl Replica {
                 x2 += r.x2;
                 seg_q += r.seg_q;
             }
-            ctl.collisions.fetch_add(reports.iter().map(|r| r.coll.collisions).sum(), Ordering::Relaxed);
+            ctl.collisions.fetch_add(
+                reports.iter().map(|r| r.coll.collisions).sum(),
+                Ordering::Relaxed,
+            );
             let t_start = snap.t;
             let s_start = s2_at[0];
             let s_end = s2_at[CHECKPOINTS];
@@ -595,7 +664,14 @@ impl Replica {
                 None
             };
             if let Some(quantity) = bad {
-                self.rec.incomplete = Some(RunError::NonFinite { replica, step, quantity }.to_string());
+                self.rec.incomplete = Some(
+                    RunError::NonFinite {
+                        replica,
+                        step,
+                        quantity,
+                    }
+                    .to_string(),
+                );
                 self.done = true;
                 return;
             }
@@ -608,7 +684,9 @@ impl Replica {
                     tau: self.tau,
                     collisions_pp: coll_pp,
                     log10_t: ln_t_phys / std::f64::consts::LN_10,
-                    log10_r_temp: snap.rot.map(|r| (2.0 * ln_v + r.r_temp.ln()) / std::f64::consts::LN_10),
+                    log10_r_temp: snap
+                        .rot
+                        .map(|r| (2.0 * ln_v + r.r_temp.ln()) / std::f64::consts::LN_10),
                     r: snap.rot.map(|r| r.r),
                     a20: snap.a20,
                     a02: snap.rot.map(|r| r.a02),
@@ -629,7 +707,8 @@ impl Replica {
                 }
                 b.ln_t_loss += (s_end / s_start).ln();
                 if TRACK {
-                    b.x2_by_lag.push((b.tau, x2 / nf * 8.0 / std::f64::consts::PI));
+                    b.x2_by_lag
+                        .push((b.tau, x2 / nf * 8.0 / std::f64::consts::PI));
                 }
                 if b.steps == steps_per_batch {
                     let k = b.steps as f64;
@@ -666,7 +745,11 @@ impl Replica {
             // --- the next step's transform: momentum is conserved by collisions, so the mean
             // after the step is the mean before it plus the kicks, all removed (pitfall 2; under
             // noise this removes the mean kick)
-            let total_v = [m.v[0] + kick_sum[0], m.v[1] + kick_sum[1], m.v[2] + kick_sum[2]];
+            let total_v = [
+                m.v[0] + kick_sum[0],
+                m.v[1] + kick_sum[1],
+                m.v[2] + kick_sum[2],
+            ];
             self.shift = [total_v[0] / nf, total_v[1] / nf, total_v[2] / nf];
             let t_end = s_end / (3.0 * nf);
             match cfg.drive {

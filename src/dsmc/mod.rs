@@ -3,8 +3,8 @@
 mod block;
 mod engine;
 
-pub use block::{collide_block, BlockStart, BlockView, CollisionStats};
-pub use engine::{initial_gas, run_replica, Control, Drive, DsmcConfig, Replica, RunError, Start};
+pub use block::{BlockStart, BlockView, CollisionStats, collide_block};
+pub use engine::{Control, Drive, DsmcConfig, Replica, RunError, Start, initial_gas, run_replica};
 
 use crate::observe::ReplicaRecord;
 use rayon::prelude::*;
@@ -12,5 +12,8 @@ use rayon::prelude::*;
 /// Runs `replicas` independent replicas in parallel (replica `k` has its own random streams,
 /// so the records do not depend on how many threads run them).
 pub fn run_replicas(cfg: &DsmcConfig, replicas: usize, ctl: &Control) -> Vec<ReplicaRecord> {
-    (0..replicas as u64).into_par_iter().map(|k| run_replica(cfg, k, ctl)).collect()
+    (0..replicas as u64)
+        .into_par_iter()
+        .map(|k| run_replica(cfg, k, ctl))
+        .collect()
 }

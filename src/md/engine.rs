@@ -8,10 +8,10 @@
 //! pair can only touch while in neighbouring cells: a collision costs two scans of 27 cells, a
 //! crossing one scan of the 9 newly adjacent cells.
 
-use super::tree::EventTree;
 use super::MdError;
-use crate::model::vec3::{dot, norm2, sub, V3};
-use crate::model::{collide_rough, collide_smooth, Material};
+use super::tree::EventTree;
+use crate::model::vec3::{V3, dot, norm2, sub};
+use crate::model::{Material, collide_rough, collide_smooth};
 
 const NONE: u32 = u32::MAX;
 
@@ -136,12 +136,21 @@ impl Engine {
         if state.vel.len() != n || state.spin.len() != n {
             return Err(MdError::BadInput {
                 field: "state",
-                value: format!("{} positions, {} velocities, {} spins", n, state.vel.len(), state.spin.len()),
+                value: format!(
+                    "{} positions, {} velocities, {} spins",
+                    n,
+                    state.vel.len(),
+                    state.spin.len()
+                ),
                 allowed: "equal lengths".into(),
             });
         }
         if n < 2 || n >= NONE as usize {
-            return Err(MdError::BadInput { field: "particles", value: n.to_string(), allowed: "2 ..= 4e9".into() });
+            return Err(MdError::BadInput {
+                field: "particles",
+                value: n.to_string(),
+                allowed: "2 ..= 4e9".into(),
+            });
         }
         if !(box_len.is_finite() && sigma.is_finite() && sigma > 0.0 && box_len >= 2.0 * sigma) {
             return Err(MdError::BadInput {
@@ -152,7 +161,11 @@ impl Engine {
         }
         let finite = |a: &[V3]| a.iter().all(|x| x.iter().all(|c| c.is_finite()));
         if !(finite(&state.pos) && finite(&state.vel) && finite(&state.spin)) {
-            return Err(MdError::BadInput { field: "state", value: "non-finite entry".into(), allowed: "finite".into() });
+            return Err(MdError::BadInput {
+                field: "state",
+                value: "non-finite entry".into(),
+                allowed: "finite".into(),
+            });
         }
         let m = cells_per_side(box_len, sigma, cell_target);
         let cw = box_len / m as f64;
@@ -166,7 +179,13 @@ impl Engine {
             cc: [0; 3],
             dir: 0,
         };
-        let mut parts = vec![Particle { b: Body::default(), s: slot }; n];
+        let mut parts = vec![
+            Particle {
+                b: Body::default(),
+                s: slot
+            };
+            n
+        ];
         for i in 0..n {
             let mut p = state.pos[i];
             for k in 0..3 {
@@ -176,7 +195,11 @@ impl Engine {
                 }
                 parts[i].s.cc[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
             }
-            parts[i].b = Body { x: p, t: 0.0, v: state.vel[i] };
+            parts[i].b = Body {
+                x: p,
+                t: 0.0,
+                v: state.vel[i],
+            };
         }
         let tc_mat = Material::new(1.0, -1.0, mat.q).expect("elastic smooth material is valid");
         let v2sum = state.vel.iter().map(|v| norm2(*v)).sum();
@@ -219,7 +242,10 @@ impl Engine {
         for i in 0..n {
             e.link(i);
         }
-        if let Some((i, j, d)) = e.closest_pair().filter(|&(_, _, d)| d < sigma * (1.0 - 1e-12)) {
+        if let Some((i, j, d)) = e
+            .closest_pair()
+            .filter(|&(_, _, d)| d < sigma * (1.0 - 1e-12))
+        {
             return Err(MdError::BadInput {
                 field: "state",
                 value: format!("spheres {i} and {j} overlap (distance {d} < sigma {sigma})"),
@@ -309,7 +335,11 @@ impl Engine {
     fn pos_now(&self, i: usize) -> V3 {
         let b = &self.p[i].b;
         let dt = self.t - b.t;
-        [b.x[0] + b.v[0] * dt, b.x[1] + b.v[1] * dt, b.x[2] + b.v[2] * dt]
+        [
+            b.x[0] + b.v[0] * dt,
+            b.x[1] + b.v[1] * dt,
+            b.x[2] + b.v[2] * dt,
+        ]
     }
 
     #[inline(always)]
@@ -373,7 +403,11 @@ impl Engine {
         let xi = self.pos_now(i);
         let vi = self.p[i].b.v;
         let c = self.p[i].s.cc;
-        let ax = [self.around[0][c[0] as usize], self.around[1][c[1] as usize], self.around[2][c[2] as usize]];
+        let ax = [
+            self.around[0][c[0] as usize],
+            self.around[1][c[1] as usize],
+            self.around[2][c[2] as usize],
+        ];
         for &(cz, sz) in &ax[2][lo[2]..hi[2]] {
             for &(cy, sy) in &ax[1][lo[1]..hi[1]] {
                 for &(cx, sx) in &ax[0][lo[0]..hi[0]] {
@@ -385,7 +419,11 @@ impl Engine {
 
     #[inline(always)]
     fn store_collision(&mut self, i: usize, best: (f64, u32)) {
-        let pc = if best.1 == NONE { 0 } else { self.p[best.1 as usize].s.count };
+        let pc = if best.1 == NONE {
+            0
+        } else {
+            self.p[best.1 as usize].s.count
+        };
         let s = &mut self.p[i].s;
         s.coll_t = best.0;
         s.partner = best.1;
@@ -487,7 +525,8 @@ impl Engine {
         }
         let d = norm2(r).sqrt();
         let e = [r[0] / d, r[1] / d, r[2] / d];
-        let tc = self.t - self.p[i].s.last_coll < self.tc_dt || self.t - self.p[j].s.last_coll < self.tc_dt;
+        let tc = self.t - self.p[i].s.last_coll < self.tc_dt
+            || self.t - self.p[j].s.last_coll < self.tc_dt;
         let mat = if tc { &self.tc_mat } else { &self.mat };
         let (mut vi, mut vj) = (self.p[i].b.v, self.p[j].b.v);
         let before = norm2(vi) + norm2(vj);
@@ -587,7 +626,11 @@ impl Engine {
     #[inline]
     fn unwrapped(&self, i: usize) -> V3 {
         let (p, im) = (self.pos_now(i), self.img[i]);
-        [p[0] + self.l * im[0] as f64, p[1] + self.l * im[1] as f64, p[2] + self.l * im[2] as f64]
+        [
+            p[0] + self.l * im[0] as f64,
+            p[1] + self.l * im[1] as f64,
+            p[2] + self.l * im[2] as f64,
+        ]
     }
 
     /// Displacement of `i` since the last reset (unwrapped), now.
@@ -620,7 +663,11 @@ impl Engine {
     /// `sum m v^2/2 + q m s^2/2` per unit mass.
     pub fn energy(&self) -> f64 {
         let q = self.mat.q;
-        self.p.iter().zip(&self.spin).map(|(p, s)| 0.5 * norm2(p.b.v) + 0.5 * q * norm2(*s)).sum()
+        self.p
+            .iter()
+            .zip(&self.spin)
+            .map(|(p, s)| 0.5 * norm2(p.b.v) + 0.5 * q * norm2(*s))
+            .sum()
     }
 
     /// Total momentum per unit mass.

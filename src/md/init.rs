@@ -1,8 +1,8 @@
 //! Random initial state: random sequential insertion of non-overlapping spheres, Maxwellian velocities and spins.
 
 use super::{MdConfig, MdError, MdState};
-use crate::model::vec3::{norm2, V3};
-use crate::rng::{stream, Purpose};
+use crate::model::vec3::{V3, norm2};
+use crate::rng::{Purpose, stream};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 
@@ -38,11 +38,19 @@ pub fn random_state(cfg: &MdConfig, run: u64) -> Result<MdState, MdError> {
         if attempts > limit {
             return Err(MdError::BadInput {
                 field: "particles",
-                value: format!("{n} (only {} inserted at packing fraction {:.3})", pos.len(), cfg.packing_fraction()),
+                value: format!(
+                    "{n} (only {} inserted at packing fraction {:.3})",
+                    pos.len(),
+                    cfg.packing_fraction()
+                ),
                 allowed: "a packing fraction random insertion reaches".into(),
             });
         }
-        let p: V3 = [rng.random::<f64>() * l, rng.random::<f64>() * l, rng.random::<f64>() * l];
+        let p: V3 = [
+            rng.random::<f64>() * l,
+            rng.random::<f64>() * l,
+            rng.random::<f64>() * l,
+        ];
         let c = cell_of(&p);
         let mut free = true;
         'scan: for dz in -1i64..=1 {

@@ -14,9 +14,11 @@ mod init;
 mod run;
 mod tree;
 
-pub use engine::{cells_per_side, Engine, EngineStats, Event, MdState};
-pub use init::{random_state, MAX_RANDOM_PACKING};
-pub use run::{run_md_from_state, run_md_with_extras, Homogeneity, MdExtras, DEFAULT_TC, SAMPLE_DTAU};
+pub use engine::{Engine, EngineStats, Event, MdState, cells_per_side};
+pub use init::{MAX_RANDOM_PACKING, random_state};
+pub use run::{
+    DEFAULT_TC, Homogeneity, MdExtras, SAMPLE_DTAU, run_md_from_state, run_md_with_extras,
+};
 
 use crate::dsmc::Control;
 use crate::model::Material;
@@ -51,23 +53,48 @@ pub struct MdConfig {
 /// Why an MD run could not start or go on.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MdError {
-    BadInput { field: &'static str, value: String, allowed: String },
+    BadInput {
+        field: &'static str,
+        value: String,
+        allowed: String,
+    },
     /// Inelastic collapse (or any runaway of collisions): `step` is the collisions done so far.
     Collapse { step: u64, detail: String },
-    NonFinite { run: u64, step: u64, quantity: &'static str },
+    NonFinite {
+        run: u64,
+        step: u64,
+        quantity: &'static str,
+    },
 }
 
 impl std::fmt::Display for MdError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            MdError::BadInput { field, value, allowed } => {
-                write!(f, "md: {field} = {value} is not allowed (allowed: {allowed})")
+            MdError::BadInput {
+                field,
+                value,
+                allowed,
+            } => {
+                write!(
+                    f,
+                    "md: {field} = {value} is not allowed (allowed: {allowed})"
+                )
             }
             MdError::Collapse { step, detail } => {
-                write!(f, "md: inelastic collapse after {step} collisions: {detail}")
+                write!(
+                    f,
+                    "md: inelastic collapse after {step} collisions: {detail}"
+                )
             }
-            MdError::NonFinite { run, step, quantity } => {
-                write!(f, "md: non-finite {quantity} in run {run} after {step} collisions")
+            MdError::NonFinite {
+                run,
+                step,
+                quantity,
+            } => {
+                write!(
+                    f,
+                    "md: non-finite {quantity} in run {run} after {step} collisions"
+                )
             }
         }
     }
@@ -76,7 +103,11 @@ impl std::fmt::Display for MdError {
 impl std::error::Error for MdError {}
 
 fn bad(field: &'static str, value: impl ToString, allowed: impl ToString) -> MdError {
-    MdError::BadInput { field, value: value.to_string(), allowed: allowed.to_string() }
+    MdError::BadInput {
+        field,
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
 }
 
 impl MdConfig {
@@ -111,7 +142,11 @@ impl MdConfig {
             return Err(bad("mass", self.mass, "> 0"));
         }
         if !(self.box_len.is_finite() && self.box_len >= 2.0 * self.sigma) {
-            return Err(bad("box_len", self.box_len, format!(">= 2 sigma = {}", 2.0 * self.sigma)));
+            return Err(bad(
+                "box_len",
+                self.box_len,
+                format!(">= 2 sigma = {}", 2.0 * self.sigma),
+            ));
         }
         if !pos(self.t0) {
             return Err(bad("t0", self.t0, "> 0"));
@@ -166,7 +201,11 @@ impl MdConfig {
 
     /// Enskog collision frequency per particle `4 sqrt(pi) g2 sigma^2 n sqrt(T/m)`.
     pub fn enskog_frequency(&self, t: f64) -> f64 {
-        4.0 * std::f64::consts::PI.sqrt() * self.g2() * self.sigma.powi(2) * self.density() * (t / self.mass).sqrt()
+        4.0 * std::f64::consts::PI.sqrt()
+            * self.g2()
+            * self.sigma.powi(2)
+            * self.density()
+            * (t / self.mass).sqrt()
     }
 }
 
@@ -176,8 +215,15 @@ pub fn run_md(cfg: &MdConfig, run: u64, ctl: &Control) -> Result<ReplicaRecord, 
 }
 
 /// Runs `0..runs` in parallel (each run's result does not depend on the thread count).
-pub fn run_md_runs(cfg: &MdConfig, runs: usize, ctl: &Control) -> Result<Vec<ReplicaRecord>, MdError> {
-    (0..runs as u64).into_par_iter().map(|k| run_md(cfg, k, ctl)).collect()
+pub fn run_md_runs(
+    cfg: &MdConfig,
+    runs: usize,
+    ctl: &Control,
+) -> Result<Vec<ReplicaRecord>, MdError> {
+    (0..runs as u64)
+        .into_par_iter()
+        .map(|k| run_md(cfg, k, ctl))
+        .collect()
 }
 
 /// As [`run_md_runs`], with each run's [`MdExtras`] (homogeneity, event counts).
@@ -186,5 +232,8 @@ pub fn run_md_runs_with_extras(
     runs: usize,
     ctl: &Control,
 ) -> Result<Vec<(ReplicaRecord, MdExtras)>, MdError> {
-    (0..runs as u64).into_par_iter().map(|k| run_md_with_extras(cfg, k, ctl)).collect()
+    (0..runs as u64)
+        .into_par_iter()
+        .map(|k| run_md_with_extras(cfg, k, ctl))
+        .collect()
 }

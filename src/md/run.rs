@@ -9,8 +9,10 @@
 use super::engine::{Engine, EngineStats, Event, MdState};
 use super::{MdConfig, MdError};
 use crate::dsmc::Control;
-use crate::model::vec3::{dot, norm2, V3};
-use crate::observe::{Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot};
+use crate::model::vec3::{V3, dot, norm2};
+use crate::observe::{
+    Batch, BlockMoments, Counters, MomentSums, ReplicaRecord, SeriesPoint, Snapshot,
+};
 use std::sync::atomic::Ordering;
 
 /// Target sampling interval in rescaled time.
@@ -66,7 +68,11 @@ pub struct MdExtras {
 }
 
 /// One run from its random initial state, with its extras.
-pub fn run_md_with_extras(cfg: &MdConfig, run: u64, ctl: &Control) -> Result<(ReplicaRecord, MdExtras), MdError> {
+pub fn run_md_with_extras(
+    cfg: &MdConfig,
+    run: u64,
+    ctl: &Control,
+) -> Result<(ReplicaRecord, MdExtras), MdError> {
     let t0 = std::time::Instant::now();
     let state = super::random_state(cfg, run)?;
     let init_s = t0.elapsed().as_secs_f64();
@@ -83,7 +89,11 @@ fn moments(vel: &[V3], spin: &[V3], spin_on: bool) -> MomentSums {
         .map(|(v, s)| {
             let mut b = BlockMoments::default();
             for (v, s) in v.iter().zip(s) {
-                if spin_on { b.add_vs(*v, *s) } else { b.add_v(*v) }
+                if spin_on {
+                    b.add_vs(*v, *s)
+                } else {
+                    b.add_v(*v)
+                }
             }
             b
         })
@@ -188,8 +198,7 @@ impl Driver<'_> {
                             "{done} collisions within {SAMPLE_DTAU} tau (a homogeneous gas has about {:.0}) \
                              at tau = {:.3}: an inelastic-collapse sequence or runaway clustering; \
                              enable or lengthen the TC model (tc_time), or lower the density",
-                            expected,
-                            self.tau
+                            expected, self.tau
                         ),
                     });
                 }
@@ -221,7 +230,11 @@ impl Driver<'_> {
         let t = self.t_internal(m);
         let lambda = (self.cfg.t0 / t).sqrt();
         if !(lambda.is_finite() && lambda > 0.0) {
-            return Err(MdError::NonFinite { run: self.run, step: self.eng.stats.collisions, quantity: "rescaling factor" });
+            return Err(MdError::NonFinite {
+                run: self.run,
+                step: self.eng.stats.collisions,
+                quantity: "rescaling factor",
+            });
         }
         let shift = m.v.map(|x| x / m.n);
         self.eng.rescale(lambda, shift);
@@ -254,10 +267,19 @@ impl Driver<'_> {
                 acc[a][1] += s;
             }
         }
-        let sk = acc.iter().map(|z| (z[0] * z[0] + z[1] * z[1]) / self.nf).sum::<f64>() / 3.0;
+        let sk = acc
+            .iter()
+            .map(|z| (z[0] * z[0] + z[1] * z[1]) / self.nf)
+            .sum::<f64>()
+            / 3.0;
         self.eng.cell_occupation(&mut self.occupation);
         let mean = self.nf / self.occupation.len() as f64;
-        let var = self.occupation.iter().map(|&c| (c as f64 - mean).powi(2)).sum::<f64>() / self.nf;
+        let var = self
+            .occupation
+            .iter()
+            .map(|&c| (c as f64 - mean).powi(2))
+            .sum::<f64>()
+            / self.nf;
         (sk, var)
     }
 
@@ -269,7 +291,8 @@ impl Driver<'_> {
             tau: self.tau,
             collisions_pp: 2.0 * self.eng.stats.collisions as f64 / self.nf,
             log10_t: ln_t / ln10,
-            log10_r_temp: rot.map(|r| (2.0 * self.ln_v + (self.cfg.mass * r.r_temp / self.cfg.t0).ln()) / ln10),
+            log10_r_temp: rot
+                .map(|r| (2.0 * self.ln_v + (self.cfg.mass * r.r_temp / self.cfg.t0).ln()) / ln10),
             r: rot.map(|r| r.r),
             a20: snap.a20,
             a02: rot.map(|r| r.a02),
@@ -303,7 +326,14 @@ pub fn run_md_from_state(
     let coef = 4.0 * sqrt_pi * g2 * cfg.sigma.powi(2) * dens;
     let tc = cfg.tc_time.unwrap_or(super::DEFAULT_TC);
     let cell_target = CELL_SPACINGS * dens.powf(-1.0 / 3.0);
-    let eng = Engine::new(cfg.material, cfg.sigma, cfg.box_len, cell_target, state, 0.0)?;
+    let eng = Engine::new(
+        cfg.material,
+        cfg.sigma,
+        cfg.box_len,
+        cell_target,
+        state,
+        0.0,
+    )?;
     let init_s = clock.elapsed().as_secs_f64();
     let mut d = Driver {
         cfg,
@@ -328,7 +358,8 @@ pub fn run_md_from_state(
     let dts = cfg.batch / spb as f64;
     let limit = (STALL_FACTOR * 0.5 * nf * dts).ceil() as u64 + 1000;
     // crossings per sample of a Maxwellian gas: N dts 3 <|v_x|> / (cw dtau/dt), T-independent
-    let crossings = nf * dts * 3.0 * (2.0 / (std::f64::consts::PI * cfg.mass)).sqrt() / (d.eng.cell_width() * d.kc);
+    let crossings = nf * dts * 3.0 * (2.0 / (std::f64::consts::PI * cfg.mass)).sqrt()
+        / (d.eng.cell_width() * d.kc);
     let event_limit = (STALL_FACTOR * (0.5 * nf * dts + crossings + nf)).min(1e15) as u64 + 100_000;
     let q = cfg.material.q;
     let kx2 = d.kx * d.kx;
@@ -377,7 +408,8 @@ pub fn run_md_from_state(
         let target = d.tau + dts;
         let before = d.eng.stats.collisions;
         let res = d.advance_to(target, limit, event_limit);
-        ctl.collisions.fetch_add(d.eng.stats.collisions - reported, Ordering::Relaxed);
+        ctl.collisions
+            .fetch_add(d.eng.stats.collisions - reported, Ordering::Relaxed);
         reported = d.eng.stats.collisions;
         res?;
         sample += 1;
@@ -399,7 +431,11 @@ pub fn run_md_from_state(
         m = d.moments();
         let snap = m.snapshot(q, d.spin_on);
         if !(snap.t.is_finite() && snap.a20.is_finite()) {
-            return Err(MdError::NonFinite { run, step: d.eng.stats.collisions, quantity: "velocity moments" });
+            return Err(MdError::NonFinite {
+                run,
+                step: d.eng.stats.collisions,
+                quantity: "velocity moments",
+            });
         }
         let point = d.point(&snap);
         if sample.is_multiple_of(cfg.series_every.max(1) as u64) {
@@ -424,7 +460,9 @@ pub fn run_md_from_state(
         let (sk, cv) = d.homogeneity();
         batch.structure += sk;
         batch.cellvar += cv;
-        batch.x2_by_lag.push((batch.samples as f64 * dts, d.msd_sum() / nf * kx2));
+        batch
+            .x2_by_lag
+            .push((batch.samples as f64 * dts, d.msd_sum() / nf * kx2));
         if batch.samples < spb {
             continue;
         }

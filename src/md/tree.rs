@@ -110,7 +110,9 @@ mod tests {
             let mut keys = vec![f64::INFINITY; n];
             let mut s = 12345u64;
             for step in 0..2000 {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let i = (s >> 33) as usize % n;
                 let k = ((s >> 40) % 50) as f64;
                 keys[i] = k;

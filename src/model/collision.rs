@@ -5,7 +5,7 @@
 //! `w' = w + 2 eta/(q sigma) (e x g_t)` becomes `s' = s + (eta/q) (e x g_t)`. The rotational
 //! energy is `I w^2/2 = q m s^2/2` (with `q = 4I/(m sigma^2)`), so `R = q m <s^2>/3`.
 
-use super::vec3::{cross, dot, norm2, scale, sub, V3};
+use super::vec3::{V3, cross, dot, norm2, scale, sub};
 
 /// Normal restitution `eps`, tangential restitution `beta`, reduced moment of inertia `q`, and the
 /// derived tangential coefficient `eta = q (1 + beta) / (2 (1 + q))`.
@@ -31,7 +31,11 @@ pub struct MaterialError {
 
 impl std::fmt::Display for MaterialError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} = {} is outside the allowed range {}", self.field, self.value, self.allowed)
+        write!(
+            f,
+            "{} = {} is outside the allowed range {}",
+            self.field, self.value, self.allowed
+        )
     }
 }
 
@@ -41,17 +45,36 @@ impl Material {
     /// `eps` in `[-1, 1]`, `beta` in `[-1, 1]`, `q` in `(0, 2/3]`; every value finite.
     pub fn new(eps: f64, beta: f64, q: f64) -> Result<Self, MaterialError> {
         if !(eps.is_finite() && (-1.0..=1.0).contains(&eps)) {
-            return Err(MaterialError { field: "eps", value: eps, allowed: "[-1, 1]" });
+            return Err(MaterialError {
+                field: "eps",
+                value: eps,
+                allowed: "[-1, 1]",
+            });
         }
         if !(beta.is_finite() && (-1.0..=1.0).contains(&beta)) {
-            return Err(MaterialError { field: "beta", value: beta, allowed: "[-1, 1]" });
+            return Err(MaterialError {
+                field: "beta",
+                value: beta,
+                allowed: "[-1, 1]",
+            });
         }
         // 2/3 + a rounding allowance, so that a scene may write 0.6666666666666666.
         if !(q.is_finite() && q > 0.0 && q <= 2.0 / 3.0 + 1e-12) {
-            return Err(MaterialError { field: "q", value: q, allowed: "(0, 2/3]" });
+            return Err(MaterialError {
+                field: "q",
+                value: q,
+                allowed: "(0, 2/3]",
+            });
         }
         let eta = q * (1.0 + beta) / (2.0 * (1.0 + q));
-        Ok(Material { eps, beta, q, alpha_n: 0.5 * (1.0 + eps), eta, eta_over_q: eta / q })
+        Ok(Material {
+            eps,
+            beta,
+            q,
+            alpha_n: 0.5 * (1.0 + eps),
+            eta,
+            eta_over_q: eta / q,
+        })
     }
 
     /// Perfectly smooth spheres: the tangential impulse vanishes and spins never change.
@@ -75,7 +98,11 @@ pub fn collide_rough(m: &Material, e: V3, v1: &mut V3, v2: &mut V3, s1: &mut V3,
     let ssum = [s1[0] + s2[0], s1[1] + s2[1], s1[2] + s2[2]];
     let exs = cross(e, ssum);
     // g_t = g - g_n with g = v12 + e x (s1 + s2)
-    let gt = [v12[0] - gn[0] + exs[0], v12[1] - gn[1] + exs[1], v12[2] - gn[2] + exs[2]];
+    let gt = [
+        v12[0] - gn[0] + exs[0],
+        v12[1] - gn[1] + exs[1],
+        v12[2] - gn[2] + exs[2],
+    ];
     let an = m.alpha_n;
     let et = m.eta;
     for k in 0..3 {

@@ -1,7 +1,7 @@
 //! The hard-sphere collision kernel: a colliding pair's contact direction `e` has density
 //! proportional to `|v12 . e|` on the approaching hemisphere `v12 . e < 0`.
 
-use super::vec3::{scale, V3};
+use super::vec3::{V3, scale};
 use rand::{Rng, RngExt};
 
 /// Two unit vectors `a, b` completing the unit vector `n` to an orthonormal basis (Frisvad's

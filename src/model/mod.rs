@@ -4,7 +4,7 @@
 mod collision;
 mod kernel;
 
-pub use collision::{collide_rough, collide_smooth, energy_loss, Material, MaterialError};
+pub use collision::{Material, MaterialError, collide_rough, collide_smooth, energy_loss};
 pub use kernel::{sample_contact_direction, unit_orthonormal_pair};
 
 /// Three-vector helpers on plain arrays (no allocation, inlined in the hot loop).
@@ -16,7 +16,11 @@ pub mod vec3 {
     }
     #[inline(always)]
     pub fn cross(a: V3, b: V3) -> V3 {
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
     }
     #[inline(always)]
     pub fn sub(a: V3, b: V3) -> V3 {

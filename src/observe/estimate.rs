@@ -22,11 +22,23 @@ impl Estimate {
         }
         let n = xs.len() as f64;
         let mean = super::Sum::of(xs.iter().copied()) / n;
-        let var = if xs.len() > 1 { super::Sum::of(xs.iter().map(|x| (x - mean).powi(2))) / (n - 1.0) } else { 0.0 };
-        Some(Estimate { mean, stderr: (var / n).sqrt(), samples: xs.len() })
+        let var = if xs.len() > 1 {
+            super::Sum::of(xs.iter().map(|x| (x - mean).powi(2))) / (n - 1.0)
+        } else {
+            0.0
+        };
+        Some(Estimate {
+            mean,
+            stderr: (var / n).sqrt(),
+            samples: xs.len(),
+        })
     }
     pub fn scaled(self, f: f64) -> Estimate {
-        Estimate { mean: self.mean * f, stderr: self.stderr * f.abs(), samples: self.samples }
+        Estimate {
+            mean: self.mean * f,
+            stderr: self.stderr * f.abs(),
+            samples: self.samples,
+        }
     }
     /// Relative standard error.
     pub fn rel(&self) -> f64 {
@@ -46,7 +58,9 @@ pub struct Drift {
 
 /// Pooled batch values of one quantity over all replicas.
 pub fn pooled(recs: &[ReplicaRecord], f: impl Fn(&Batch) -> Option<f64>) -> Vec<f64> {
-    recs.iter().flat_map(|r| r.batches.iter().filter_map(&f)).collect()
+    recs.iter()
+        .flat_map(|r| r.batches.iter().filter_map(&f))
+        .collect()
 }
 
 pub fn estimate(recs: &[ReplicaRecord], f: impl Fn(&Batch) -> Option<f64>) -> Option<Estimate> {
@@ -83,7 +97,11 @@ pub fn drift(recs: &[ReplicaRecord], f: impl Fn(&Batch) -> Option<f64>) -> Optio
     }
     let d = eb.mean - ea.mean;
     let se = (ea.stderr.powi(2) + eb.stderr.powi(2)).sqrt();
-    Some(Drift { difference: d, stderr: se, significant: d.abs() > 3.0 * se })
+    Some(Drift {
+        difference: d,
+        stderr: se,
+        significant: d.abs() > 3.0 * se,
+    })
 }
 
 /// Series point by point averaged over the replicas that reached it, then thinned to at most
@@ -102,7 +120,9 @@ pub fn mean_series(recs: &[ReplicaRecord], points: usize) -> Vec<SeriesPoint> {
     (0..len)
         .step_by(stride)
         .map(|i| {
-            let p = |f: &dyn Fn(&SeriesPoint) -> Option<f64>| avg(&mut recs.iter().map(|r| f(&r.series[i])));
+            let p = |f: &dyn Fn(&SeriesPoint) -> Option<f64>| {
+                avg(&mut recs.iter().map(|r| f(&r.series[i])))
+            };
             SeriesPoint {
                 tau: p(&|s| Some(s.tau)).unwrap_or(0.0),
                 collisions_pp: p(&|s| Some(s.collisions_pp)).unwrap_or(0.0),
@@ -125,7 +145,9 @@ pub fn mean_msd_lag(recs: &[ReplicaRecord]) -> Vec<(f64, f64)> {
     let k = with.len() as f64;
     (0..len)
         .map(|i| {
-            let (t, x) = with.iter().fold((0.0, 0.0), |a, r| (a.0 + r.msd_lag[i].0, a.1 + r.msd_lag[i].1));
+            let (t, x) = with.iter().fold((0.0, 0.0), |a, r| {
+                (a.0 + r.msd_lag[i].0, a.1 + r.msd_lag[i].1)
+            });
             (t / k, x / k)
         })
         .collect()

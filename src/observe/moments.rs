@@ -78,7 +78,18 @@ impl MomentSums {
     pub fn combine<'a>(blocks: impl IntoIterator<Item = &'a BlockMoments>) -> Self {
         let mut acc = [Sum::default(); 10];
         for b in blocks {
-            let xs = [Sum::exact(b.n), b.v[0], b.v[1], b.v[2], b.v2, b.v4, b.s2, b.s4, b.v2s2, b.vs2];
+            let xs = [
+                Sum::exact(b.n),
+                b.v[0],
+                b.v[1],
+                b.v[2],
+                b.v2,
+                b.v4,
+                b.s2,
+                b.s4,
+                b.v2s2,
+                b.vs2,
+            ];
             for (a, x) in acc.iter_mut().zip(xs) {
                 a.merge(x);
             }
@@ -116,7 +127,11 @@ impl MomentSums {
             a11: (self.v2s2 / n) / (mv2 * ms2) - 1.0,
             bbar: 0.4 * (3.0 * self.vs2 / n - self.v2s2 / n) / (mv2 * ms2),
         };
-        Snapshot { t, rot: Some(rot), a20 }
+        Snapshot {
+            t,
+            rot: Some(rot),
+            a20,
+        }
     }
 }
 

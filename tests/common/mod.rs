@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use dsmc::dsmc::Control;
-use dsmc::observe::estimate::{estimate, Estimate};
+use dsmc::observe::estimate::{Estimate, estimate};
 use dsmc::observe::{Batch, ReplicaRecord};
 use dsmc::scene::{Scene, SceneFile};
 use std::collections::BTreeMap;
@@ -14,7 +14,10 @@ pub fn scene(json: &str) -> Scene {
 
 pub fn run(s: &Scene) -> Vec<ReplicaRecord> {
     let out = dsmc::run::run(s, &Control::default()).expect("run starts");
-    assert!(out.records.iter().all(|r| r.incomplete.is_none()), "run completed");
+    assert!(
+        out.records.iter().all(|r| r.incomplete.is_none()),
+        "run completed"
+    );
     out.records
 }
 
@@ -34,7 +37,11 @@ pub fn assert_close(what: &str, m: Estimate, reference: f64, k: f64, allowance: 
         m.samples,
         dev / m.stderr
     );
-    assert!(dev <= tol, "{what}: |{} - {reference}| = {dev} > {tol}", m.mean);
+    assert!(
+        dev <= tol,
+        "{what}: |{} - {reference}| = {dev} > {tol}",
+        m.mean
+    );
 }
 
 /// Asserts that two independent estimates agree within `k` combined standard errors.
@@ -49,5 +56,11 @@ pub fn assert_agree(what: &str, a: Estimate, b: Estimate, k: f64) {
         b.stderr,
         dev / se
     );
-    assert!(dev <= k * se, "{what}: {} vs {} differ by {:.2} combined stderr", a.mean, b.mean, dev / se);
+    assert!(
+        dev <= k * se,
+        "{what}: {} vs {} differ by {:.2} combined stderr",
+        a.mean,
+        b.mean,
+        dev / se
+    );
 }

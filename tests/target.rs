@@ -1,0 +1,183 @@
+//! Accuracy on demand (issue 8): `--target-stderr` reaches its error and reports the cost, `--max-wall-s` marks a run that cannot reach it, bad values exit 2, and a smaller step moves D/D_E by less than the accuracy study's error for it.
+
+mod common;
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn run_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dsmc"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("dsmc runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs to `r.json` in a fresh directory; returns the exit output and the result.
+fn run_result(args: &[&str]) -> (Output, Value) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut all = args.to_vec();
+    all.extend_from_slice(&["--out", "r.json"]);
+    let o = run_in(dir.path(), &all);
+    let path = dir.path().join("r.json");
+    let text = std::fs::read(&path)
+        .unwrap_or_else(|e| panic!("{args:?}: no result file ({e}); stderr: {}", stderr(&o)));
+    // the contract holds for target runs too, reached or not
+    let check = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/check-result.py");
+    if check.exists() {
+        let c = Command::new("python3")
+            .arg(&check)
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            c.status.success(),
+            "check-result.py: {}",
+            String::from_utf8_lossy(&c.stdout)
+        );
+    }
+    (o, serde_json::from_slice(&text).unwrap())
+}
+
+#[test]
+fn a_target_error_is_reached_and_its_cost_reported() {
+    let (o, v) = run_result(&[
+        "--particles",
+        "2000",
+        "--seed",
+        "3",
+        "--target-stderr",
+        "0.01",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let t = &v["target"];
+    println!("target block: {t}");
+    assert_eq!(t["observable"], "D_over_DE");
+    assert_eq!(t["requested_rel_stderr"], 0.01);
+    assert_eq!(t["reached"], true, "{t}");
+    assert!(t["collisions"].as_u64().unwrap() > 0, "{t}");
+    assert!(t["wall_s"].as_f64().unwrap() > 0.0, "{t}");
+    let d = &v["measured"]["D_over_DE"];
+    let rel = d["stderr"].as_f64().unwrap() / d["mean"].as_f64().unwrap();
+    assert!(
+        rel <= 0.01,
+        "reported relative error {rel} above the target"
+    );
+    assert!(t["reached_rel_stderr"].as_f64().unwrap() <= 0.01, "{t}");
+    assert_eq!(v["complete"], true);
+}
+
+#[test]
+fn a_wall_time_too_short_for_the_target_is_marked_not_reached() {
+    let (o, v) = run_result(&[
+        "--particles",
+        "20000",
+        "--target-stderr",
+        "1e-4",
+        "--max-wall-s",
+        "1",
+        "--quiet",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "a wall-limited run is still a valid result: {}",
+        stderr(&o)
+    );
+    let t = &v["target"];
+    println!("target block: {t}");
+    assert_eq!(t["reached"], false, "{t}");
+    assert!(
+        t["reason"].as_str().unwrap().contains("--max-wall-s"),
+        "{t}"
+    );
+    assert!(
+        t["reached_rel_stderr"].as_f64().is_none_or(|x| x > 1e-4),
+        "{t}"
+    );
+    let warnings: Vec<&str> = v["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(Value::as_str)
+        .collect();
+    assert!(
+        warnings.iter().any(|w| w.contains("target not reached")),
+        "{warnings:?}"
+    );
+    // the measured values are there, with the error actually reached
+    assert!(v["measured"]["D_over_DE"]["stderr"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_target_values_exit_2_naming_the_flag() {
+    let cases: [(&[&str], &str); 6] = [
+        (&["--target-stderr", "0"], "--target-stderr"),
+        (&["--target-stderr", "-1"], "--target-stderr"),
+        (&["--target-stderr", "2"], "--target-stderr"),
+        (
+            &["--target-stderr", "0.01", "--target-observable", "xyz"],
+            "--target-observable",
+        ),
+        (
+            &["--target-stderr", "0.01", "--max-wall-s", "0"],
+            "--max-wall-s",
+        ),
+        (&["--max-wall-s", "0"], "--max-wall-s"),
+    ];
+    for (args, flag) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let mut all = args.to_vec();
+        all.extend_from_slice(&["--out", "r.json", "--quiet"]);
+        let o = run_in(dir.path(), &all);
+        let msg = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {msg}");
+        assert!(
+            msg.contains(flag),
+            "{args:?}: message {msg:?} does not name {flag}"
+        );
+        assert!(
+            !dir.path().join("r.json").exists(),
+            "{args:?}: a result was written"
+        );
+    }
+}
+
+/// Systematic bound the accuracy study assigns to the HCS step dtau = 1 at the paper's point:
+/// validation/accuracy/accuracy.md, section 3, "paper — dtau", D/D_E at dtau = 1 against
+/// dtau = 0.25 differs by +0.005 % ± 0.027 %, bound |difference| + 2 stderr = 0.060 %.
+const DTAU_1_BOUND: f64 = 0.0006;
+
+#[test]
+fn a_smaller_step_changes_d_by_less_than_the_studys_error() {
+    let scene = |dtau: f64| {
+        common::scene(&format!(
+            r#"{{"particles": 50000, "transient": 10, "collisions_per_particle": 100, "replicas": 2, "seed": 5, "dtau": {dtau}}}"#
+        ))
+    };
+    let d = |dtau: f64| common::est(&common::run(&scene(dtau)), |b| b.d_over_de);
+    let (coarse, fine) = (d(1.0), d(0.25));
+    let diff = (coarse.mean - fine.mean).abs() / fine.mean;
+    let se = (coarse.stderr.powi(2) + fine.stderr.powi(2)).sqrt() / fine.mean;
+    println!(
+        "D/D_E: dtau 1 {:.5} +- {:.5}, dtau 0.25 {:.5} +- {:.5}: |diff| = {:.3} %, 3 stderr = {:.3} %, study bound {:.3} %",
+        coarse.mean,
+        coarse.stderr,
+        fine.mean,
+        fine.stderr,
+        100.0 * diff,
+        300.0 * se,
+        100.0 * DTAU_1_BOUND
+    );
+    assert!(
+        diff <= 3.0 * se + DTAU_1_BOUND,
+        "dtau 1 and 0.25 differ by {:.3} %",
+        100.0 * diff
+    );
+}
