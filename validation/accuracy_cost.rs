@@ -1021,8 +1021,19 @@ struct Candidate {
     predicted_collisions: f64,
 }
 
-fn run_recommendation(st: &mut Study, p: &Point, c: Candidate, knobs: &[SysKnob], repeats: usize) -> Recommendation {
-    let Candidate { level, kind, s, predicted_collisions } = c;
+fn run_recommendation(
+    st: &mut Study,
+    p: &Point,
+    c: Candidate,
+    knobs: &[SysKnob],
+    repeats: usize,
+) -> Recommendation {
+    let Candidate {
+        level,
+        kind,
+        s,
+        predicted_collisions,
+    } = c;
     // the long run at the command line's settings
     let reference = knob_of(knobs, p, "particles").reference[0];
     let runs: Vec<Run> = (0..repeats)
@@ -1038,7 +1049,16 @@ fn run_recommendation(st: &mut Study, p: &Point, c: Candidate, knobs: &[SysKnob]
     let window = 2.0 * median(runs.iter().map(|r| r.window_collisions).collect())
         / (s.particles * s.replicas) as f64;
     let bound = systematic_bound(knobs, p, &s, window);
-    Recommendation { point: p.name, level, kind, s, predicted_collisions, runs, dev_sigma, bound }
+    Recommendation {
+        point: p.name,
+        level,
+        kind,
+        s,
+        predicted_collisions,
+        runs,
+        dev_sigma,
+        bound,
+    }
 }
 
 // ---------------------------------------------------------------- output
@@ -1199,7 +1219,10 @@ fn plot(path: &Path, panels: &[Panel]) -> Result<(), Box<dyn Error>> {
             .iter()
             .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
         // whole decades, so that the log axis is labelled at 0.01 %, 0.1 %, 1 %, ...
-        let (y0, y1) = (10f64.powf(y0.min(5e-4).log10().floor()), 10f64.powf(y1.max(1.5e-2).log10().ceil()));
+        let (y0, y1) = (
+            10f64.powf(y0.min(5e-4).log10().floor()),
+            10f64.powf(y1.max(1.5e-2).log10().ceil()),
+        );
         let mut chart = ChartBuilder::on(&area)
             .caption(title, ("sans-serif", 16))
             .margin(10)
@@ -1325,8 +1348,20 @@ struct Findings {
 }
 
 fn report(pv: &Provenance, st: &Study, f: &Findings) -> String {
-    let Provenance { cmd, started, load0, wall, big } = pv;
-    let Findings { stats, knobs, times, recs, prefactors } = f;
+    let Provenance {
+        cmd,
+        started,
+        load0,
+        wall,
+        big,
+    } = pv;
+    let Findings {
+        stats,
+        knobs,
+        times,
+        recs,
+        prefactors,
+    } = f;
     let mut m = String::new();
     let w = &mut m;
     writeln!(w, "# Accuracy and cost of `dsmc` (issue 8)\n").unwrap();
@@ -1644,9 +1679,19 @@ fn main() -> Result<(), Box<dyn Error>> {
         };
         for &level in levels {
             let (s, predicted) = recommend(p, level, &knobs, pf[0].1, &times, &full);
-            let best = Candidate { level, kind: "recommended", s, predicted_collisions: predicted };
+            let best = Candidate {
+                level,
+                kind: "recommended",
+                s,
+                predicted_collisions: predicted,
+            };
             recs.push(run_recommendation(&mut st, p, best, &knobs, full.repeats));
-            let cli = Candidate { level, kind: "cli default", s: cli_target_settings(&st, p), predicted_collisions: f64::NAN };
+            let cli = Candidate {
+                level,
+                kind: "cli default",
+                s: cli_target_settings(&st, p),
+                predicted_collisions: f64::NAN,
+            };
             recs.push(run_recommendation(&mut st, p, cli, &knobs, full.repeats));
         }
     }
@@ -1673,8 +1718,20 @@ fn main() -> Result<(), Box<dyn Error>> {
         })
         .collect();
     plot(&out.join("error_vs_wall.svg"), &panels)?;
-    let pv = Provenance { cmd, started, load0, wall, big: full.big };
-    let findings = Findings { stats, knobs, times, recs, prefactors };
+    let pv = Provenance {
+        cmd,
+        started,
+        load0,
+        wall,
+        big: full.big,
+    };
+    let findings = Findings {
+        stats,
+        knobs,
+        times,
+        recs,
+        prefactors,
+    };
     let md = report(&pv, &st, &findings);
     std::fs::write(out.join("accuracy.md"), md)?;
     eprintln!(
