@@ -631,8 +631,10 @@ impl Scene {
         })
     }
 
-    /// Settings for a run to a target error: those whose systematic errors the accuracy study
-    /// (validation/README.md) found below 0.1 % in D/D_E and r. Returns what was changed.
+    /// Settings for a run to a target error. The accuracy study (validation/accuracy/accuracy.md)
+    /// bounds the systematic error of these settings at 0.22-0.27 % in D/D_E (no bias resolved):
+    /// enough for 1 % and 0.3 % targets, not certified for 0.1 % (issue 8 stays open for
+    /// thresholds taken from the study per target). Returns what was changed.
     pub fn adjust_for_target(&mut self) -> Vec<String> {
         let mut changed = Vec::new();
         let max_dtau = match self.mode {

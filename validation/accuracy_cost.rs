@@ -21,7 +21,7 @@ struct Args {
     /// Tiny runs (under a minute): checks the pipeline, not the numbers.
     #[arg(long)]
     quick: bool,
-    /// Output directory (default validation/accuracy, or validation/accuracy/quick with --quick).
+    /// Output directory (default validation/accuracy, or a temporary directory with --quick).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Multiplies every run length (the full study at 1 takes about 20 minutes on 2 cores).
@@ -916,14 +916,14 @@ fn systematic_bound(knobs: &[SysKnob], p: &Point, s: &Settings, window: f64) -> 
         .sqrt()
 }
 
-/// The settings that reach `level` in D/D_E fastest. Each knob may take the values from its
-/// reference up to its limit at this level (bound = |difference| + 2 stderr below the level;
-/// the knobs were measured one at a time, so their biases are taken as independent); dtau and
-/// block size at the fastest of these; particles, batch and transient by the least predicted
-/// wall time: collisions for the statistics (from the study's error prefactor, scaled by the
-/// batch's measured efficiency), at least the minimum window, plus the transient, whose bias
-/// is diluted by the window, at the timed rate of that gas size. Returns the settings and the
-/// predicted collisions.
+/// The settings that reach `level` in D/D_E fastest: every combination of the studied knob
+/// values whose total systematic bound (`systematic_bound`, the transient's diluted by the
+/// window) stays below the level, the one with the least predicted wall time. Collisions:
+/// those the statistics need (the study's error prefactor, scaled by the batch's measured
+/// efficiency), at least the minimum window, plus the transient; rate: the timed rate of the
+/// gas size times the timed speed-up of dtau and block size. Batches shorter than 10 are left
+/// out: their batch values are correlated and their error bars too small (pitfall 7). Returns
+/// the settings and the predicted collisions.
 fn recommend(
     p: &Point,
     level: f64,
@@ -932,68 +932,69 @@ fn recommend(
     times: &BTreeMap<String, Timing>,
     b: &Budget,
 ) -> (Settings, f64) {
-    let admissible = |name: &str, level: f64| -> Vec<f64> {
-        let k = knob_of(knobs, p, name);
-        let lim = k.limit(0, level);
-        let end = k.rows.iter().position(|r| r.value == lim).unwrap_or(0);
-        k.rows[..=end].iter().map(|r| r.value).collect()
+    let values = |name: &str| {
+        knob_of(knobs, p, name)
+            .rows
+            .iter()
+            .map(|r| r.value)
+            .collect::<Vec<f64>>()
     };
-    let fastest = |name: &str| -> f64 {
-        admissible(name, level)
-            .into_iter()
-            .max_by(|x, y| {
-                rate_of(times, name, *x, b.big).total_cmp(&rate_of(times, name, *y, b.big))
-            })
-            .unwrap()
+    let speedup = |name: &str, v: f64, default: f64| {
+        rate_of(times, name, v, b.big) / rate_of(times, name, default, b.big)
     };
-    let (dtau, block) = (fastest("dtau"), fastest("block") as usize);
     // error of D/D_E per collision relative to batches of 10 (longer batches give fewer,
     // equally noisy batch values); all batch runs had the same budget
     let batch_knob = knob_of(knobs, p, "batch");
-    let per_collision = |r: &SysRow| r.d_err * r.collisions.sqrt();
-    let ten = batch_knob
-        .rows
-        .iter()
-        .find(|r| r.value == 10.0)
-        .map_or(f64::NAN, per_collision);
-    let efficiency = |batch: f64| {
+    let per_collision = |v: f64| {
         batch_knob
             .rows
             .iter()
-            .find(|r| r.value == batch)
-            .map_or(f64::NAN, |r| per_collision(r) / ten)
+            .find(|r| r.value == v)
+            .map_or(f64::NAN, |r| r.d_err * r.collisions.sqrt())
     };
     let k: f64 = 2.0;
     let mut best: Option<(f64, Settings, f64)> = None;
-    for n in admissible("particles", level) {
-        // shorter batches than 10 make correlated batch values and too small error bars
-        // (pitfall 7), so the batch is only lengthened
-        for batch in admissible("batch", level)
-            .into_iter()
-            .filter(|&x| x >= 10.0)
-        {
-            let stat = (c_d * efficiency(batch) / level).powi(2);
+    for n in values("particles") {
+        for batch in values("batch").into_iter().filter(|&x| x >= 10.0) {
+            let stat = (c_d * per_collision(batch) / per_collision(10.0) / level).powi(2);
             // the target check needs ten batch values of D/D_E (the first batch has none)
             let window = (2.0 * stat / (n * k)).max(batch * ((10.0 / k) + 1.0).ceil());
-            let dilution = (TRANSIENT_WINDOW / window).min(1.0);
-            let transient = *admissible("transient", level / dilution).last().unwrap();
-            let collisions = n * k * (window + transient) / 2.0;
-            let wall = collisions / rate_of(times, "particles", n, b.big);
-            if best.as_ref().is_none_or(|(w, _, _)| wall < *w) {
-                let s = Settings {
-                    particles: n as usize,
-                    replicas: k as usize,
-                    window: batch * 6.0,
-                    transient,
-                    dtau,
-                    block,
-                    batch,
-                };
-                best = Some((wall, s, collisions));
+            for transient in values("transient") {
+                for dtau in values("dtau") {
+                    for block in values("block") {
+                        let s = Settings {
+                            particles: n as usize,
+                            replicas: k as usize,
+                            window: batch * 6.0,
+                            transient,
+                            dtau,
+                            block: block as usize,
+                            batch,
+                        };
+                        let bound = systematic_bound(knobs, p, &s, window);
+                        // a NaN bound (a value not studied) does not pass either
+                        if bound.is_nan() || bound > level {
+                            continue;
+                        }
+                        // one block holds the whole gas whatever the block size asked for
+                        let block_speedup = if block >= n {
+                            1.0
+                        } else {
+                            speedup("block", block, 4096.0)
+                        };
+                        let rate = rate_of(times, "particles", n, b.big)
+                            * speedup("dtau", dtau, 1.0)
+                            * block_speedup;
+                        let collisions = n * k * (window + transient) / 2.0;
+                        if best.as_ref().is_none_or(|(w, _, _)| collisions / rate < *w) {
+                            best = Some((collisions / rate, s, collisions));
+                        }
+                    }
+                }
             }
         }
     }
-    let (_, s, collisions) = best.expect("the references are always admissible");
+    let (_, s, collisions) = best.expect("the references have no systematic bound");
     (s, collisions)
 }
 
@@ -1589,7 +1590,7 @@ fn report(pv: &Provenance, st: &Study, f: &Findings) -> String {
 
     // -------- recommendation
     writeln!(w, "## 4. What an accuracy in D/D_E costs\n").unwrap();
-    writeln!(w, "`recommended`: the settings of `recommend` (each knob from its reference up to its limit at the target, section 3; dtau and block at the fastest of these; N, batch and transient for the least predicted wall time, the transient's bias diluted by the window; 2 replicas); `cli default`: the default scene under `--target-stderr` (`Scene::adjust_for_target`). Each ran in target mode (`run_with` with a target, as `--target-stderr`), repeated with new seeds: collisions and wall time are medians over the repeats (min in brackets). Systematic bound: root sum of squares of the knobs' bounds in D/D_E at these settings (0 at a reference; transient scaled by {TRANSIENT_WINDOW}/window), relative to the references of section 3. Deviation: |D/D_E - reference| in combined stderr, largest over the repeats (reference: the long N = {big} run at the command line's settings).\n").unwrap();
+    writeln!(w, "`recommended`: the settings of `recommend`: of all combinations of the studied knob values (2 replicas, batches of at least 10), the one with the least predicted wall time whose systematic bound in D/D_E is below the target; `cli default`: the default scene under `--target-stderr` (`Scene::adjust_for_target`). Each ran in target mode (`run_with` with a target, as `--target-stderr`), repeated with new seeds: collisions and wall time are medians over the repeats (min in brackets). Systematic bound: root sum of squares of the knobs' bounds in D/D_E at these settings (0 at a reference; transient scaled by {TRANSIENT_WINDOW}/window), relative to the references of section 3. Deviation: |D/D_E - reference| in combined stderr, largest over the repeats (reference: the long N = {big} run at the command line's settings).\n").unwrap();
     writeln!(w, "| point | target | settings | N | transient | dtau | block | batch | systematic bound | predicted collisions | collisions | wall s (min) | reached | max deviation |").unwrap();
     writeln!(
         w,
@@ -1622,12 +1623,10 @@ fn report(pv: &Provenance, st: &Study, f: &Findings) -> String {
 
 fn main() -> Result<(), Box<dyn Error>> {
     let args = Args::parse();
-    let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from(if args.quick {
-            "validation/accuracy/quick"
-        } else {
-            "validation/accuracy"
-        })
+    // the quick smoke test writes to a temporary directory, not over the study's outputs
+    let out = args.out.clone().unwrap_or_else(|| match args.quick {
+        true => std::env::temp_dir().join("dsmc-accuracy-quick"),
+        false => PathBuf::from("validation/accuracy"),
     });
     std::fs::create_dir_all(&out)?;
     let given: Vec<String> = std::env::args().skip(1).collect();
