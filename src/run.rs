@@ -175,11 +175,9 @@ pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
     let steps = ((scene.transient + scene.collisions_per_particle) / scene.dtau)
         .ceil()
         .max(1.0);
-    let series_every = if scene.series_points == 0 {
-        usize::MAX
-    } else {
-        (steps as usize / scene.series_points).max(1)
-    };
+    let series_every = (steps as usize)
+        .checked_div(scene.series_points)
+        .map_or(usize::MAX, |k| k.max(1));
     DsmcConfig {
         material: scene.material(),
         particles: scene.particles,

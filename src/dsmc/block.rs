@@ -135,6 +135,30 @@ fn binomial_small(k: u32, p: f64, rng: &mut Rng) -> u64 {
 /// block whose pairs are never accepted (all at rest relative to each other) still ends its step.
 const CLOCK_CHUNK: u32 = 64;
 
+/// Moves the clock over a run of `k` candidates (a Gamma(k) / rate waiting time) and counts
+/// them; true when the run's last candidate lies beyond `dt`, i.e. the step has ended. The
+/// `k - 1` earlier candidates are then uniform on (t, t_last), so those before `dt` are counted
+/// by a binomial draw.
+#[inline(always)]
+fn advance_clock(
+    t: &mut f64,
+    k: &mut u32,
+    rate: f64,
+    dt: f64,
+    candidates: &mut u64,
+    rng: &mut Rng,
+) -> bool {
+    let tn = *t + gamma_int(*k, rng) / rate;
+    if tn >= dt {
+        *candidates += binomial_small(*k - 1, (dt - *t) / (tn - *t), rng);
+        return true;
+    }
+    *t = tn;
+    *candidates += *k as u64;
+    *k = 0;
+    false
+}
+
 /// Runs the collisions of one block over internal time `dt`. `checkpoints + 1` values of the
 /// block's `sum v^2` are recorded at equally spaced times (for the rescaled-time clock).
 pub fn collide_block<const SPIN: bool, const TRACK: bool>(
@@ -210,28 +234,15 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
             }
         };
         if !accepted {
-            if k == CLOCK_CHUNK {
-                let tn = t + gamma_int(k, rng) / rate;
-                if tn >= dt {
-                    // the last of the run lies beyond dt; the k - 1 before it are uniform on (t, tn)
-                    st.candidates += binomial_small(k - 1, (dt - t) / (tn - t), rng);
-                    break;
-                }
-                t = tn;
-                st.candidates += k as u64;
-                k = 0;
+            if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut st.candidates, rng)
+            {
+                break;
             }
             continue;
         }
-        let tn = t + gamma_int(k, rng) / rate;
-        if tn >= dt {
-            // the k - 1 earlier candidates are uniform on (t, tn): count those before dt
-            st.candidates += binomial_small(k - 1, (dt - t) / (tn - t), rng);
+        if advance_clock(&mut t, &mut k, rate, dt, &mut st.candidates, rng) {
             break;
         }
-        t = tn;
-        st.candidates += k as u64;
-        k = 0;
         // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
         st.violations += (gg > gmax * gmax) as u64;
         while next_ck <= checkpoints && (next_ck as f64) * h <= t {

@@ -628,7 +628,7 @@ impl Replica {
             // --- combine, in block order (deterministic whatever the thread count)
             let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
             let snap: Snapshot = m.snapshot(q, SPIN);
-            let mut s2_at = vec![0.0; CHECKPOINTS + 1];
+            let mut s2_at = [0.0; CHECKPOINTS + 1];
             let mut kick_sum = [0.0; 3];
             let (mut x2, mut seg_q) = (0.0, 0.0);
             for r in &reports {
@@ -679,7 +679,7 @@ impl Replica {
             let dtau = 4.0 / sqrt_pi * simpson(&sq, dt / CHECKPOINTS as f64);
             let ln_v = self.ln_v;
             let ln_t_phys = 2.0 * ln_v + t_start.ln();
-            if step as usize % cfg.series_every.max(1) == 0 {
+            if (step as usize).is_multiple_of(cfg.series_every.max(1)) {
                 self.rec.series.push(SeriesPoint {
                     tau: self.tau,
                     collisions_pp: coll_pp,

@@ -35,7 +35,7 @@ impl EventTree {
         }
         let first = (leaves - 1) / 3;
         let nodes = first + leaves;
-        let group = vec![Group([(f64::INFINITY, 0u32); 4]); (nodes + 3) / 4];
+        let group = vec![Group([(f64::INFINITY, 0u32); 4]); nodes.div_ceil(4)];
         let mut t = EventTree { first, group };
         for i in 0..leaves {
             t.node_mut(first + i).1 = i as u32;
