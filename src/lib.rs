@@ -6,6 +6,7 @@
 // Component loops `for k in 0..3` over several 3-vectors at once read better indexed.
 #![allow(clippy::needless_range_loop)]
 
+pub mod accuracy;
 pub mod cli;
 pub mod compare;
 pub mod dsmc;

@@ -362,6 +362,7 @@ fn options(a: &RunArgs) -> Result<run::RunOptions, String> {
             Some(run::Target {
                 observable: a.target_observable.clone(),
                 rel_stderr: x,
+                plan: None,
             })
         }
     };
@@ -380,7 +381,7 @@ fn options(a: &RunArgs) -> Result<run::RunOptions, String> {
 
 fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
     let quiet = a.quiet;
-    let opts = match options(a) {
+    let mut opts = match options(a) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("dsmc: bad input: {e}");
@@ -437,12 +438,19 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
             return 2;
         }
     };
-    if opts.target.is_some() {
-        for c in scene.adjust_for_target() {
+    if let Some(t) = opts.target.as_mut() {
+        let plan = scene.adjust_for_target(&t.observable, t.rel_stderr);
+        for c in &plan.changes {
             scene
                 .warnings
                 .push(format!("settings adjusted for --target-stderr: {c}"));
         }
+        if let Some(why) = &plan.reason {
+            scene.warnings.push(format!(
+                "--target-stderr: the systematic error is not certified below the target: {why}"
+            ));
+        }
+        t.plan = Some(plan);
     }
     if let Some(reps) = &resume
         && (reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles)))

@@ -41,6 +41,8 @@ pub const TARGET_OBSERVABLES: [&str; 8] = [
 pub struct Target {
     pub observable: String,
     pub rel_stderr: f64,
+    /// The settings chosen for it from the accuracy study (`Scene::adjust_for_target`).
+    pub plan: Option<crate::accuracy::Plan>,
 }
 
 /// How a run is driven beyond its scene: checkpoints, a target error, a wall-time bound.
@@ -64,6 +66,17 @@ pub struct TargetReport {
     pub reason: String,
     pub collisions: u64,
     pub wall_s: f64,
+    /// Bound on the systematic error of the observable (relative) at the settings run and the
+    /// window reached, from the accuracy study; `None` where the study does not cover them.
+    pub systematic_bound: Option<f64>,
+    /// The study bounds the systematic error below the requested error.
+    pub systematic_certified: bool,
+    pub systematic_source: &'static str,
+    /// Why the systematic error is not certified, when it is not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub systematic_note: Option<String>,
+    /// Settings tightened for the target, `"knob old -> new"`.
+    pub settings_changed: Vec<String>,
 }
 
 /// A finished (or stopped) run.
@@ -458,6 +471,30 @@ fn drive(
             target_met = rel.is_some_and(|x| x <= t.rel_stderr);
             if target_met || over_wall || stopped || all_done {
                 let collisions = reps.iter().map(Replica::collisions).sum::<u64>();
+                // window reached: whole batches of `batch` collisions per particle
+                let window =
+                    reps.iter().map(Replica::batches).min().unwrap_or(0) as f64 * scene.batch;
+                let sys = crate::accuracy::Study::embedded().bound(
+                    scene.mode,
+                    &t.observable,
+                    &scene.knobs(),
+                    window,
+                );
+                let covered = sys.uncovered.is_empty();
+                let plan_note = t.plan.as_ref().and_then(|p| p.reason.clone());
+                let certified = covered && sys.total < t.rel_stderr && plan_note.is_none();
+                let systematic_note = plan_note.or_else(|| {
+                    (!certified).then(|| {
+                        if covered {
+                            format!(
+                                "the study's bound {:.3e} at the window reached ({window} collisions per particle) is not below the target",
+                                sys.total
+                            )
+                        } else {
+                            "the accuracy study does not cover these settings".to_string()
+                        }
+                    })
+                });
                 target_report = Some(TargetReport {
                     observable: t.observable.clone(),
                     requested_rel_stderr: t.rel_stderr,
@@ -477,6 +514,11 @@ fn drive(
                     },
                     collisions,
                     wall_s: elapsed,
+                    systematic_bound: covered.then_some(sys.total),
+                    systematic_certified: certified,
+                    systematic_source: crate::accuracy::SOURCE,
+                    systematic_note,
+                    settings_changed: t.plan.as_ref().map_or(Vec::new(), |p| p.changes.clone()),
                 });
             }
         }

@@ -1,6 +1,7 @@
 //! Scene files: what physics is in play and what the user wants to know. Parsing (serde,
 //! unknown fields rejected), flag overrides, validation, defaults, and the effects to simulate.
 
+use crate::accuracy::{Knob, Knobs, Plan, Study};
 use crate::model::Material;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -582,6 +583,30 @@ impl Scene {
         } else {
             observables
         };
+        if tracers == Tracers::Gas && method == Method::Dsmc && batch < 10.0 {
+            // MSD segments of a short batch still remember their ballistic start (pitfall 7)
+            let study = Study::embedded();
+            let k = Knobs {
+                particles: usize::MAX,
+                dtau: 0.0,
+                block: usize::MAX,
+                batch,
+                transient: f64::INFINITY,
+            };
+            let worst = ["paper", "hard"]
+                .iter()
+                .filter_map(|p| study.knob_bound(p, Knob::Batch, &k, "D_over_DE"))
+                .fold(None, |m: Option<f64>, b| Some(m.map_or(b, |m| m.max(b))));
+            warnings.push(match worst {
+                Some(b) => format!(
+                    "batch = {batch} collisions per particle is short for D/D_E: the accuracy study bounds its bias at {:.2} % (worst studied point); batches of 10 or more are certified",
+                    100.0 * b
+                ),
+                None => format!(
+                    "batch = {batch} collisions per particle is shorter than any the accuracy study measured: D/D_E may be biased; use batches of 10 or more"
+                ),
+            });
+        }
         let force_spin = f.force_spin.unwrap_or(false);
         let series_points = f.series_points.unwrap_or(200);
         if series_points > 1_000_000 {
@@ -631,33 +656,31 @@ impl Scene {
         })
     }
 
-    /// Settings for a run to a target error. The accuracy study (validation/accuracy/accuracy.md)
-    /// bounds the systematic error of these settings at 0.22-0.27 % in D/D_E (no bias resolved):
-    /// enough for 1 % and 0.3 % targets, not certified for 0.1 % (issue 8 stays open for
-    /// thresholds taken from the study per target). Returns what was changed.
-    pub fn adjust_for_target(&mut self) -> Vec<String> {
-        let mut changed = Vec::new();
-        let max_dtau = match self.mode {
-            Mode::Hcs => 1.0,
-            Mode::Thermostat => 0.25,
-        };
-        if self.dtau > max_dtau {
-            changed.push(format!("dtau {} -> {max_dtau}", self.dtau));
-            self.dtau = max_dtau;
+    /// The settings of this scene that carry a systematic error.
+    pub fn knobs(&self) -> Knobs {
+        Knobs {
+            particles: self.particles,
+            dtau: self.dtau,
+            block: self.block_size,
+            batch: self.batch,
+            transient: self.transient,
         }
-        if self.particles < 20_000 {
-            changed.push(format!("particles {} -> 20000", self.particles));
-            self.particles = 20_000;
-        }
-        if self.transient < 30.0 {
-            changed.push(format!("transient {} -> 30", self.transient));
-            self.transient = 30.0;
-        }
-        if self.batch < 10.0 {
-            changed.push(format!("batch {} -> 10", self.batch));
-            self.batch = 10.0;
-        }
-        changed
+    }
+
+    /// Tightens the settings for a run to a relative standard error `target` of `observable`:
+    /// the cheapest settings, no looser than the scene's, whose systematic error the accuracy
+    /// study bounds below the target ([`crate::accuracy`]). The plan says whether the study
+    /// certifies them and what was changed.
+    pub fn adjust_for_target(&mut self, observable: &str, target: f64) -> Plan {
+        let plan =
+            Study::embedded().plan(self.mode, observable, target, &self.knobs(), self.replicas);
+        let k = plan.knobs;
+        self.particles = k.particles;
+        self.dtau = k.dtau;
+        self.block_size = k.block;
+        self.batch = k.batch;
+        self.transient = k.transient;
+        plan
     }
 
     pub fn material(&self) -> Material {

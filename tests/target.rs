@@ -71,6 +71,45 @@ fn a_target_error_is_reached_and_its_cost_reported() {
     );
     assert!(t["reached_rel_stderr"].as_f64().unwrap() <= 0.01, "{t}");
     assert_eq!(v["complete"], true);
+    // the settings' systematic error, from the accuracy study, is below the target
+    assert_eq!(t["systematic_certified"], true, "{t}");
+    assert!(t["systematic_bound"].as_f64().unwrap() < 0.01, "{t}");
+    assert!(
+        t["systematic_source"]
+            .as_str()
+            .unwrap()
+            .contains("validation/accuracy"),
+        "{t}"
+    );
+    assert!(t["settings_changed"].is_array(), "{t}");
+}
+
+#[test]
+fn a_target_below_the_studys_resolution_is_run_but_not_certified() {
+    let (o, v) = run_result(&[
+        "--particles",
+        "2000",
+        "--target-stderr",
+        "1e-5",
+        "--max-wall-s",
+        "0.5",
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let t = &v["target"];
+    println!("target block: {t}");
+    assert_eq!(t["systematic_certified"], false, "{t}");
+    assert!(
+        t["systematic_note"]
+            .as_str()
+            .unwrap()
+            .contains("resolution"),
+        "{t}"
+    );
+    // tightened to the strictest studied settings
+    assert_eq!(v["params"]["particles"], 100000, "{}", v["params"]);
+    let warnings = v["warnings"].to_string();
+    assert!(warnings.contains("not certified"), "{warnings}");
 }
 
 #[test]
@@ -79,9 +118,11 @@ fn a_wall_time_too_short_for_the_target_is_marked_not_reached() {
         "--particles",
         "20000",
         "--target-stderr",
-        "1e-4",
+        "1e-3",
+        // the study's settings for 0.1 % (N = 1e5, batches of 40) need about 2.4e7 collisions,
+        // over a second even at 2e7 collisions/s
         "--max-wall-s",
-        "1",
+        "0.5",
         "--quiet",
     ]);
     assert_eq!(
@@ -97,10 +138,8 @@ fn a_wall_time_too_short_for_the_target_is_marked_not_reached() {
         t["reason"].as_str().unwrap().contains("--max-wall-s"),
         "{t}"
     );
-    assert!(
-        t["reached_rel_stderr"].as_f64().is_none_or(|x| x > 1e-4),
-        "{t}"
-    );
+    let reached = t["reached_rel_stderr"].as_f64();
+    assert!(reached.is_none_or(|x| x > 1e-3), "{t}");
     let warnings: Vec<&str> = v["warnings"]
         .as_array()
         .unwrap()
@@ -111,8 +150,16 @@ fn a_wall_time_too_short_for_the_target_is_marked_not_reached() {
         warnings.iter().any(|w| w.contains("target not reached")),
         "{warnings:?}"
     );
-    // the measured values are there, with the error actually reached
-    assert!(v["measured"]["D_over_DE"]["stderr"].as_f64().unwrap() > 0.0);
+    // the best result so far: with enough batches for an error bar (how many the bound
+    // allows depends on the machine's speed), the measured value carries the error reached
+    let d = &v["measured"]["D_over_DE"];
+    match reached {
+        Some(x) => {
+            let rel = d["stderr"].as_f64().unwrap() / d["mean"].as_f64().unwrap();
+            assert!((rel - x).abs() <= 1e-9 * x, "{d} vs {t}");
+        }
+        None => assert!(d["stderr"].as_f64().is_none_or(f64::is_nan), "{d}"),
+    }
 }
 
 #[test]
@@ -149,10 +196,21 @@ fn bad_target_values_exit_2_naming_the_flag() {
     }
 }
 
-/// Systematic bound the accuracy study assigns to the HCS step dtau = 1 at the paper's point:
-/// validation/accuracy/accuracy.md, section 3, "paper — dtau", D/D_E at dtau = 1 against
-/// dtau = 0.25 differs by +0.005 % ± 0.027 %, bound |difference| + 2 stderr = 0.060 %.
-const DTAU_1_BOUND: f64 = 0.0006;
+/// Systematic bound the accuracy study assigns to the HCS step dtau = 1 at the paper's point
+/// (validation/accuracy/systematic.csv, as compiled into the library; accuracy.md section 3,
+/// "paper — dtau": |difference| + 2 stderr of D/D_E at dtau = 1 against dtau = 0.25).
+fn dtau_1_bound() -> f64 {
+    let k = dsmc::accuracy::Knobs {
+        particles: 100_000,
+        dtau: 1.0,
+        block: 4096,
+        batch: 10.0,
+        transient: 30.0,
+    };
+    dsmc::accuracy::Study::embedded()
+        .knob_bound("paper", dsmc::accuracy::Knob::Dtau, &k, "D_over_DE")
+        .expect("the study measured dtau = 1")
+}
 
 #[test]
 fn a_smaller_step_changes_d_by_less_than_the_studys_error() {
@@ -163,6 +221,7 @@ fn a_smaller_step_changes_d_by_less_than_the_studys_error() {
     };
     let d = |dtau: f64| common::est(&common::run(&scene(dtau)), |b| b.d_over_de);
     let (coarse, fine) = (d(1.0), d(0.25));
+    let bound = dtau_1_bound();
     let diff = (coarse.mean - fine.mean).abs() / fine.mean;
     let se = (coarse.stderr.powi(2) + fine.stderr.powi(2)).sqrt() / fine.mean;
     println!(
@@ -173,10 +232,10 @@ fn a_smaller_step_changes_d_by_less_than_the_studys_error() {
         fine.stderr,
         100.0 * diff,
         300.0 * se,
-        100.0 * DTAU_1_BOUND
+        100.0 * bound
     );
     assert!(
-        diff <= 3.0 * se + DTAU_1_BOUND,
+        diff <= 3.0 * se + bound,
         "dtau 1 and 0.25 differ by {:.3} %",
         100.0 * diff
     );

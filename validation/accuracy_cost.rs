@@ -262,6 +262,7 @@ impl Study {
             target: target.map(|x| Target {
                 observable: D.key.into(),
                 rel_stderr: x,
+                plan: None,
             }),
             // a bound that no recommended run should meet, so that a hung one still ends
             max_wall_s: target.map(|_| 600.0),
@@ -998,11 +999,11 @@ fn recommend(
     (s, collisions)
 }
 
-/// The settings the command line uses for `--target-stderr` on the default scene
-/// (`Scene::adjust_for_target`).
-fn cli_target_settings(st: &Study, p: &Point) -> Settings {
+/// The settings the command line uses for `--target-stderr level` on the default scene
+/// (`Scene::adjust_for_target`, which reads the study's previous `systematic.csv`).
+fn cli_target_settings(st: &Study, p: &Point, level: f64) -> Settings {
     let mut scene = st.scene(p, &Settings::default_for(p), 1);
-    scene.adjust_for_target();
+    scene.adjust_for_target(D.key, level);
     Settings {
         particles: scene.particles,
         replicas: scene.replicas,
@@ -1168,15 +1169,15 @@ fn sys_csv(knobs: &[SysKnob]) -> String {
 
 fn rec_csv(recs: &[Recommendation]) -> String {
     let mut s = String::from(
-        "point,target,kind,particles,replicas,transient,dtau,block,predicted_collisions,systematic_bound,seed,collisions,wall_s,collisions_per_s,reached,reached_rel_stderr,D_mean,D_stderr,deviation_sigma\n",
+        "point,target,kind,particles,replicas,transient,dtau,block,batch,predicted_collisions,systematic_bound,seed,collisions,wall_s,collisions_per_s,reached,reached_rel_stderr,D_mean,D_stderr,deviation_sigma\n",
     );
     for r in recs {
         for (run, dev) in r.runs.iter().zip(&r.dev_sigma) {
             let t = run.target.as_ref().expect("target run");
             writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{:.4e},{:.3e},{},{},{:.4},{:.4e},{},{:.4e},{:.6},{:.3e},{:.2}",
-                r.point, r.level, r.kind, r.s.particles, r.s.replicas, r.s.transient, r.s.dtau, r.s.block, r.predicted_collisions, r.bound, run.seed,
+                "{},{},{},{},{},{},{},{},{},{:.4e},{:.3e},{},{},{:.4},{:.4e},{},{:.4e},{:.6},{:.3e},{:.2}",
+                r.point, r.level, r.kind, r.s.particles, r.s.replicas, r.s.transient, r.s.dtau, r.s.block, r.s.batch, r.predicted_collisions, r.bound, run.seed,
                 run.collisions, run.wall_s, run.rate(), t.reached, t.reached_rel_stderr.unwrap_or(f64::NAN), run.get(&D).mean, run.get(&D).se, dev
             )
             .unwrap();
@@ -1688,7 +1689,7 @@ fn main() -> Result<(), Box<dyn Error>> {
             let cli = Candidate {
                 level,
                 kind: "cli default",
-                s: cli_target_settings(&st, p),
+                s: cli_target_settings(&st, p, level),
                 predicted_collisions: f64::NAN,
             };
             recs.push(run_recommendation(&mut st, p, cli, &knobs, full.repeats));

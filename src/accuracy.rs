@@ -1,0 +1,552 @@
+//! What the accuracy study (`validation/accuracy`) certifies: systematic bounds of the DSMC's settings, and the settings that keep them below a target error.
+//!
+//! The study (`cargo run --release --example accuracy_cost`) measures, at two HCS points (the
+//! paper's `eps = 0.9, beta = 0.9` and the hard `eps = 0.3, beta = 0.9`, both `q = 0.4`) and one
+//! thermostat point, each knob's effect against a long reference run: the bound `|difference| +
+//! 2 stderr` of every studied value, in `systematic.csv`. That file is compiled in here, so the
+//! command line's `--target-stderr` takes its settings from the study itself: rerun the study
+//! and rebuild, and the settings follow.
+//!
+//! Rules, the same as the study's `systematic_bound` (tests/accuracy_policy.rs checks that they
+//! reproduce the study's own numbers):
+//! - the total bound is the root sum of squares of the knobs' bounds, the transient's diluted
+//!   by `30 / window` (its study used a window of 30 collisions per particle), and the worst
+//!   over the studied points — the scene need not be one of them, so the worst case is the
+//!   honest statement;
+//! - a value that was not studied takes the bound of the nearest studied value on its looser
+//!   side (fewer particles, longer step, smaller blocks, shorter batches, shorter transient): the
+//!   biases grow monotonically with each knob in every table of the study;
+//! - a value looser than everything studied, or a knob the study did not measure for the
+//!   observable, is not covered: the settings are then not certified;
+//! - a block size at which the whole gas is one block is the block reference;
+//! - bounds are relative to the study's references, so nothing below twice the smallest
+//!   reference standard error (the study's resolution) is certified.
+
+use crate::scene::Mode;
+use std::sync::OnceLock;
+
+const SYSTEMATIC_CSV: &str = include_str!("../validation/accuracy/systematic.csv");
+const STAT_CSV: &str = include_str!("../validation/accuracy/stat.csv");
+const TIMING_CSV: &str = include_str!("../validation/accuracy/timing.csv");
+
+/// Where the numbers come from (recorded in the result).
+pub const SOURCE: &str = "validation/accuracy/systematic.csv (the accuracy study, issue 8)";
+
+/// Window of the transient study, collisions per particle: the transient's bias in a window
+/// `W` is about `TRANSIENT_WINDOW / W` of the measured one.
+const TRANSIENT_WINDOW: f64 = 30.0;
+
+fn dilution(knob: Knob, window: f64) -> f64 {
+    if knob == Knob::Transient {
+        (TRANSIENT_WINDOW / window.max(1e-300)).min(1.0)
+    } else {
+        1.0
+    }
+}
+
+/// The settings that carry a systematic error.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Knob {
+    Particles,
+    Dtau,
+    Block,
+    Batch,
+    Transient,
+}
+
+impl Knob {
+    pub const ALL: [Knob; 5] = [
+        Knob::Particles,
+        Knob::Dtau,
+        Knob::Block,
+        Knob::Batch,
+        Knob::Transient,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            Knob::Particles => "particles",
+            Knob::Dtau => "dtau",
+            Knob::Block => "block",
+            Knob::Batch => "batch",
+            Knob::Transient => "transient",
+        }
+    }
+    fn parse(s: &str) -> Option<Knob> {
+        Knob::ALL.into_iter().find(|k| k.name() == s)
+    }
+    /// Whether `a` is at least as strict (no larger bias) as `b`.
+    fn stricter_or_equal(self, a: f64, b: f64) -> bool {
+        match self {
+            Knob::Dtau => a <= b,
+            _ => a >= b,
+        }
+    }
+}
+
+/// Values of the knobs of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Knobs {
+    pub particles: usize,
+    pub dtau: f64,
+    pub block: usize,
+    pub batch: f64,
+    pub transient: f64,
+}
+
+impl Knobs {
+    pub fn get(&self, k: Knob) -> f64 {
+        match k {
+            Knob::Particles => self.particles as f64,
+            Knob::Dtau => self.dtau,
+            Knob::Block => self.block as f64,
+            Knob::Batch => self.batch,
+            Knob::Transient => self.transient,
+        }
+    }
+    fn set(&mut self, k: Knob, v: f64) {
+        match k {
+            Knob::Particles => self.particles = v as usize,
+            Knob::Dtau => self.dtau = v,
+            Knob::Block => self.block = v as usize,
+            Knob::Batch => self.batch = v,
+            Knob::Transient => self.transient = v,
+        }
+    }
+    /// A block size that holds the whole gas: the block reference. (The DSMC's layout makes
+    /// one block up to `1.5 block`; the study's rule, kept here, is the stricter one.)
+    fn one_block(&self) -> bool {
+        self.block >= self.particles
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Row {
+    point: String,
+    knob: Knob,
+    value: f64,
+    observable: String,
+    reference_mean: f64,
+    reference_stderr: f64,
+    bound: f64,
+    relative: bool,
+}
+
+/// The study's tables, parsed.
+#[derive(Clone, Debug)]
+pub struct Study {
+    rows: Vec<Row>,
+    /// `(point, observable, c)`: relative error of a run of `C` window collisions is `c / sqrt(C)`.
+    prefactors: Vec<(String, String, f64)>,
+    /// `(setting, best collisions/s)`.
+    timing: Vec<(String, f64)>,
+}
+
+fn columns(header: &str, names: &[&str]) -> Result<Vec<usize>, String> {
+    let h: Vec<&str> = header.split(',').collect();
+    names
+        .iter()
+        .map(|n| {
+            h.iter()
+                .position(|c| c == n)
+                .ok_or_else(|| format!("column {n} missing"))
+        })
+        .collect()
+}
+
+fn num(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("not a number: {s:?}"))
+}
+
+impl Study {
+    /// The study compiled into this build.
+    pub fn embedded() -> &'static Study {
+        static S: OnceLock<Study> = OnceLock::new();
+        S.get_or_init(|| {
+            Study::parse(SYSTEMATIC_CSV, STAT_CSV, TIMING_CSV)
+                // the files are part of the source tree; tests/accuracy_policy.rs parses them
+                .expect("validation/accuracy/*.csv of this build parse")
+        })
+    }
+
+    pub fn parse(systematic: &str, stat: &str, timing: &str) -> Result<Study, String> {
+        let mut lines = systematic.lines();
+        let c = columns(
+            lines.next().ok_or("systematic.csv is empty")?,
+            &[
+                "point",
+                "knob",
+                "value",
+                "observable",
+                "reference_mean",
+                "reference_stderr",
+                "bound",
+                "relative",
+            ],
+        )?;
+        let mut rows = Vec::new();
+        for l in lines.filter(|l| !l.trim().is_empty()) {
+            let f: Vec<&str> = l.split(',').collect();
+            let get = |i: usize| f.get(c[i]).copied().ok_or(format!("short line {l:?}"));
+            rows.push(Row {
+                point: get(0)?.to_string(),
+                knob: Knob::parse(get(1)?).ok_or(format!("unknown knob in {l:?}"))?,
+                value: num(get(2)?)?,
+                observable: get(3)?.to_string(),
+                reference_mean: num(get(4)?)?,
+                reference_stderr: num(get(5)?)?,
+                bound: num(get(6)?)?,
+                relative: get(7)? == "true",
+            });
+        }
+        let mut lines = stat.lines();
+        let header = lines.next().ok_or("stat.csv is empty")?;
+        let c = columns(header, &["point", "window_collisions"])?;
+        let h: Vec<&str> = header.split(',').collect();
+        let observables: Vec<String> = h
+            .iter()
+            .filter_map(|x| x.strip_suffix("_stderr"))
+            .map(str::to_string)
+            .collect();
+        // geometric mean of err * sqrt(C) over every run, as the study's own prefactor
+        let mut acc: Vec<(String, String, f64, usize)> = Vec::new();
+        for l in lines.filter(|l| !l.trim().is_empty()) {
+            let f: Vec<&str> = l.split(',').collect();
+            let point = f.get(c[0]).ok_or("short line")?.to_string();
+            let wc = num(f.get(c[1]).ok_or("short line")?)?;
+            for o in &observables {
+                let cc = columns(header, &[&format!("{o}_mean"), &format!("{o}_stderr")])?;
+                let (m, se) = (num(f[cc[0]])?, num(f[cc[1]])?);
+                let x = (se / m.abs() * wc.sqrt()).ln();
+                match acc.iter_mut().find(|a| a.0 == point && &a.1 == o) {
+                    Some(a) => {
+                        a.2 += x;
+                        a.3 += 1;
+                    }
+                    None => acc.push((point.clone(), o.clone(), x, 1)),
+                }
+            }
+        }
+        let prefactors = acc
+            .into_iter()
+            .map(|(p, o, s, n)| (p, o, (s / n as f64).exp()))
+            .collect();
+        let mut lines = timing.lines();
+        let c = columns(
+            lines.next().ok_or("timing.csv is empty")?,
+            &["setting", "best_collisions_per_s"],
+        )?;
+        let mut timed = Vec::new();
+        for l in lines.filter(|l| !l.trim().is_empty()) {
+            let f: Vec<&str> = l.split(',').collect();
+            let get = |i: usize| f.get(c[i]).copied().ok_or(format!("short line {l:?}"));
+            timed.push((get(0)?.to_string(), num(get(1)?)?));
+        }
+        Ok(Study {
+            rows,
+            prefactors,
+            timing: timed,
+        })
+    }
+
+    /// The studied points a scene's bounds come from, per knob: the thermostat point has only
+    /// its step studied; every other knob comes from the HCS points.
+    fn points(mode: Mode, knob: Knob) -> &'static [&'static str] {
+        match (mode, knob) {
+            (Mode::Thermostat, Knob::Dtau) => &["thermostat"],
+            _ => &["paper", "hard"],
+        }
+    }
+
+    fn rows_of<'a>(
+        &'a self,
+        point: &'a str,
+        knob: Knob,
+        observable: &'a str,
+    ) -> impl Iterator<Item = &'a Row> + 'a {
+        self.rows
+            .iter()
+            .filter(move |r| r.point == point && r.knob == knob && r.observable == observable)
+    }
+
+    /// The studied values of a knob at the points `mode` takes it from, strictest first.
+    pub fn values(&self, mode: Mode, knob: Knob) -> Vec<f64> {
+        let points = Study::points(mode, knob);
+        let mut v: Vec<f64> = self
+            .rows
+            .iter()
+            .filter(|r| r.knob == knob && points.contains(&r.point.as_str()))
+            .map(|r| r.value)
+            .collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v.dedup();
+        if knob != Knob::Dtau {
+            v.reverse();
+        }
+        v
+    }
+
+    /// One knob's bound at one studied point, relative (absolute observables are divided by
+    /// the magnitude of the point's reference value), undiluted; `None` when not covered.
+    pub fn knob_bound(&self, point: &str, knob: Knob, k: &Knobs, observable: &str) -> Option<f64> {
+        let rows: Vec<&Row> = self.rows_of(point, knob, observable).collect();
+        let reference = rows.first()?;
+        let scale = |r: &Row| {
+            if r.relative {
+                r.bound
+            } else {
+                r.bound / reference.reference_mean.abs()
+            }
+        };
+        if knob == Knob::Block && k.one_block() {
+            return Some(0.0);
+        }
+        let v = k.get(knob);
+        // the strictest studied value that is no stricter than `v`
+        let r = rows
+            .iter()
+            .filter(|r| knob.stricter_or_equal(v, r.value))
+            .min_by(|a, b| {
+                if knob.stricter_or_equal(a.value, b.value) {
+                    std::cmp::Ordering::Less
+                } else {
+                    std::cmp::Ordering::Greater
+                }
+            })?;
+        Some(scale(r))
+    }
+
+    /// The systematic bound of `observable` (relative) at one studied point: the root sum of
+    /// squares of the knobs' bounds, the transient's diluted by the window (collisions per
+    /// particle); `None` when a knob is not covered there.
+    pub fn bound_at(&self, point: &str, observable: &str, k: &Knobs, window: f64) -> Option<f64> {
+        let mut sum = 0.0;
+        for knob in Knob::ALL {
+            let b = self.knob_bound(point, knob, k, observable)? * dilution(knob, window);
+            sum += b * b;
+        }
+        Some(sum.sqrt())
+    }
+
+    /// The systematic bound of `observable` (relative) for settings `k` and a window of
+    /// `window` collisions per particle, worst over the studied points (under the thermostat,
+    /// the HCS points' bounds with the thermostat point's step bound in place of theirs).
+    pub fn bound(&self, mode: Mode, observable: &str, k: &Knobs, window: f64) -> Bound {
+        let mut parts = Vec::new();
+        let mut uncovered = Vec::new();
+        let mut sums = [0.0f64; 2];
+        for knob in Knob::ALL {
+            let points = Study::points(mode, knob);
+            let bs: Option<Vec<f64>> = points
+                .iter()
+                .map(|p| {
+                    self.knob_bound(p, knob, k, observable)
+                        .map(|b| b * dilution(knob, window))
+                })
+                .collect();
+            let Some(bs) = bs else {
+                uncovered.push(knob);
+                continue;
+            };
+            let worst = bs.iter().copied().fold(0.0, f64::max);
+            parts.push((knob, worst));
+            for (i, s) in sums.iter_mut().enumerate() {
+                // a knob from one point only (the thermostat's step) adds to both HCS points
+                let b = if bs.len() == 2 { bs[i] } else { worst };
+                *s += b * b;
+            }
+        }
+        Bound {
+            total: sums[0].max(sums[1]).sqrt(),
+            parts,
+            uncovered,
+        }
+    }
+
+    /// Twice the smallest reference standard error of `observable` (relative): below it the
+    /// study resolves nothing.
+    pub fn resolution(&self, observable: &str) -> Option<f64> {
+        self.rows
+            .iter()
+            .filter(|r| r.observable == observable && r.reference_stderr > 0.0)
+            .map(|r| 2.0 * r.reference_stderr / r.reference_mean.abs())
+            .min_by(|a, b| a.total_cmp(b))
+    }
+
+    fn prefactor(&self, observable: &str) -> f64 {
+        let of = |o: &str| {
+            self.prefactors
+                .iter()
+                .filter(|p| p.1 == o)
+                .map(|p| p.2)
+                .fold(f64::NAN, f64::max)
+        };
+        let c = of(observable);
+        if c.is_finite() { c } else { of("D_over_DE") }
+    }
+
+    /// Collision rate of settings relative to the study's default (dtau 1, blocks of 4096,
+    /// the largest gas), from its timing table at the nearest timed values; 1 if not timed.
+    fn speed(&self, k: &Knobs) -> f64 {
+        let timed = |knob: &str| -> Vec<(f64, f64)> {
+            self.timing
+                .iter()
+                .filter_map(|(s, r)| {
+                    let v = s.strip_prefix(knob)?.strip_prefix('=')?.parse().ok()?;
+                    Some((v, *r))
+                })
+                .collect()
+        };
+        let nearest = |t: &[(f64, f64)], v: f64, log: bool| {
+            let d = |x: f64| {
+                if log {
+                    (x / v).ln().abs()
+                } else {
+                    (x - v).abs()
+                }
+            };
+            t.iter()
+                .min_by(|a, b| d(a.0).total_cmp(&d(b.0)))
+                .map(|x| x.1)
+        };
+        let n = timed("particles");
+        let Some(&(_, default)) = n.iter().max_by(|a, b| a.0.total_cmp(&b.0)) else {
+            return 1.0;
+        };
+        let of_n = nearest(&n, k.particles as f64, true).unwrap_or(default) / default;
+        let mut dt = timed("dtau");
+        dt.push((1.0, default));
+        let of_dt = nearest(&dt, k.dtau, false).unwrap_or(default) / default;
+        of_n * of_dt
+    }
+
+    /// The settings for `target` (relative standard error of `observable`): the cheapest
+    /// combination, no looser than `scene` in any knob, whose bound stays below the target.
+    /// Without one, the strictest studied settings, marked not certified.
+    pub fn plan(
+        &self,
+        mode: Mode,
+        observable: &str,
+        target: f64,
+        scene: &Knobs,
+        replicas: usize,
+    ) -> Plan {
+        let k = replicas.max(1) as f64;
+        let stat = (self.prefactor(observable) / target).powi(2);
+        let window_for = |s: &Knobs| {
+            (2.0 * stat / (s.particles as f64 * k)).max(s.batch * ((10.0 / k).ceil() + 1.0))
+        };
+        let options = |knob: Knob| -> Vec<f64> {
+            let v = scene.get(knob);
+            let mut o = vec![v];
+            o.extend(
+                self.values(mode, knob)
+                    .into_iter()
+                    .filter(|&x| knob.stricter_or_equal(x, v) && x != v),
+            );
+            o
+        };
+        let opts: Vec<Vec<f64>> = Knob::ALL.iter().map(|&kn| options(kn)).collect();
+        let resolution = self.resolution(observable);
+        let mut best: Option<(f64, Knobs, Bound, f64)> = None;
+        let mut strictest = *scene;
+        for (i, &kn) in Knob::ALL.iter().enumerate() {
+            let v = opts[i]
+                .iter()
+                .copied()
+                .reduce(|a, b| if kn.stricter_or_equal(a, b) { a } else { b });
+            strictest.set(kn, v.unwrap_or(scene.get(kn)));
+        }
+        let mut idx = [0usize; 5];
+        'all: loop {
+            let mut s = *scene;
+            for (i, kn) in Knob::ALL.iter().enumerate() {
+                s.set(*kn, opts[i][idx[i]]);
+            }
+            let window = window_for(&s);
+            let b = self.bound(mode, observable, &s, window);
+            if b.uncovered.is_empty() && b.total < target {
+                let collisions = s.particles as f64 * k * (window + s.transient) / 2.0;
+                let cost = collisions / self.speed(&s);
+                if best.as_ref().is_none_or(|x| cost < x.0) {
+                    best = Some((cost, s, b, window));
+                }
+            }
+            for i in 0..5 {
+                idx[i] += 1;
+                if idx[i] < opts[i].len() {
+                    continue 'all;
+                }
+                idx[i] = 0;
+            }
+            break;
+        }
+        let below_resolution = resolution.is_none_or(|r| target < r);
+        let (knobs, bound, window, certified, reason) = match best {
+            Some((_, s, b, w)) if !below_resolution => (s, b, w, true, None),
+            _ => {
+                let w = window_for(&strictest);
+                let b = self.bound(mode, observable, &strictest, w);
+                let why = if !b.uncovered.is_empty() {
+                    format!(
+                        "the accuracy study does not cover {} for {observable} (at {})",
+                        b.uncovered
+                            .iter()
+                            .map(|k| k.name())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                        Study::points(mode, Knob::Particles).join(", ")
+                    )
+                } else if below_resolution {
+                    format!(
+                        "{target} is below the accuracy study's resolution for {observable} ({})",
+                        resolution.map_or("none".into(), |r| format!("{r:.2e}"))
+                    )
+                } else {
+                    format!(
+                        "no studied settings bound the systematic error of {observable} below {target}"
+                    )
+                };
+                (strictest, b, w, false, Some(why))
+            }
+        };
+        let changes = Knob::ALL
+            .iter()
+            .filter(|&&kn| knobs.get(kn) != scene.get(kn))
+            .map(|&kn| format!("{} {} -> {}", kn.name(), scene.get(kn), knobs.get(kn)))
+            .collect();
+        Plan {
+            knobs,
+            bound,
+            window,
+            certified,
+            reason,
+            changes,
+        }
+    }
+}
+
+/// A systematic bound: the total (relative), each knob's worst part, and what is not covered.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bound {
+    pub total: f64,
+    pub parts: Vec<(Knob, f64)>,
+    pub uncovered: Vec<Knob>,
+}
+
+/// The settings chosen for a target.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub knobs: Knobs,
+    /// The bound at the predicted window.
+    pub bound: Bound,
+    /// Predicted window, collisions per particle.
+    pub window: f64,
+    /// The study bounds the systematic error below the target at these settings.
+    pub certified: bool,
+    /// Why not, when not.
+    pub reason: Option<String>,
+    /// What was changed, `"knob old -> new"`.
+    pub changes: Vec<String>,
+}
