@@ -1,6 +1,7 @@
 //! MD benchmark: collisions per second of the event-driven engine at the paper's density.
 //!
 //! `cargo run --release --example md_bench [--engine-only] [collisions_per_particle] [cell_spacings...]`
+//! (`--reps=K`: K engine runs from independent initial states per size and spacing, summed)
 //! runs N = 8000 and N = 64000 (box scaled to keep `phi = 0.0146`), eps = 0.9, beta = 0.9,
 //! q = 0.4, one thread, and then a full `run_md` of 1000 collisions per particle (deep cooling).
 
@@ -9,9 +10,17 @@ use dsmc::md::{Engine, MdConfig, random_state, run_md_with_extras};
 use dsmc::model::Material;
 use std::time::Instant;
 
-/// CPU seconds of this thread (utime + stime from /proc; 10 ms ticks), so that a machine
-/// shared with other jobs still gives the cost on one core.
+/// CPU seconds of this thread, so that a machine shared with other jobs still gives the cost on
+/// one core: the scheduler's nanosecond count when the kernel keeps it, else utime + stime
+/// (10 ms ticks).
 fn cpu_seconds() -> f64 {
+    if let Some(ns) = std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .filter(|&ns| ns > 0.0)
+    {
+        return ns * 1e-9;
+    }
     let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
     let after = stat.rsplit(')').next().unwrap_or("");
     let f: Vec<f64> = after
@@ -31,6 +40,9 @@ fn main() {
     // `--n=8000` restricts the engine runs to one size (for valgrind runs)
     let only_n: Option<usize> =
         std::env::args().find_map(|a| a.strip_prefix("--n=").and_then(|x| x.parse().ok()));
+    let reps: u64 = std::env::args()
+        .find_map(|a| a.strip_prefix("--reps=").and_then(|x| x.parse().ok()))
+        .unwrap_or(1);
     let args: Vec<f64> = std::env::args()
         .skip(1)
         .filter_map(|a| a.parse().ok())
@@ -49,33 +61,44 @@ fn main() {
         let mut cfg = MdConfig::paper(mat, 1);
         cfg.particles = n;
         cfg.box_len = 132.0 * (n as f64 / 8000.0).cbrt();
-        let state = random_state(&cfg, 0).unwrap();
+        let states: Vec<_> = (0..reps).map(|r| random_state(&cfg, r).unwrap()).collect();
         for &k in &spacings {
             let target = k * cfg.density().powf(-1.0 / 3.0);
-            let mut eng =
-                Engine::new(mat, cfg.sigma, cfg.box_len, target, state.clone(), 0.0).unwrap();
             let goal = (cpp * n as f64 / 2.0) as u64;
-            let start = Instant::now();
-            let cpu0 = cpu_seconds();
-            let mut events = 0u64;
-            while eng.stats.collisions < goal {
-                eng.step();
-                events += 1;
+            let (mut wall, mut s, mut events) = (0.0, 0.0, 0u64);
+            let mut stats = dsmc::md::EngineStats::default();
+            let (mut cells, mut energy) = (0, 0.0);
+            for state in &states {
+                let mut eng =
+                    Engine::new(mat, cfg.sigma, cfg.box_len, target, state.clone(), 0.0).unwrap();
+                let start = Instant::now();
+                let cpu0 = cpu_seconds();
+                while eng.stats.collisions < goal {
+                    eng.step();
+                    events += 1;
+                }
+                wall += start.elapsed().as_secs_f64();
+                s += cpu_seconds() - cpu0;
+                stats.crossings += eng.stats.crossings;
+                stats.stale += eng.stats.stale;
+                cells = eng.cells_per_side();
+                energy = eng.energy();
             }
-            let wall = start.elapsed().as_secs_f64();
-            let s = cpu_seconds() - cpu0;
+            let goal = goal * reps;
             println!(
                 "N = {n:6}  cells/side = {:3} ({:.2} spacings)  wall {:.2} s  cpu {:.2} s  per cpu-second: collisions {:.3e}  \
-                 events {:.3e}  ns/collision = {:.0}  crossings/collision = {:.2}  stale/collision = {:.2}",
-                eng.cells_per_side(),
+                 events {:.3e}  ns/collision = {:.0}  crossings/collision = {:.2}  stale/collision = {:.2}  \
+                 final energy {:.15e}",
+                cells,
                 k,
                 wall,
                 s,
                 goal as f64 / s,
                 events as f64 / s,
                 1e9 * s / goal as f64,
-                eng.stats.crossings as f64 / goal as f64,
-                eng.stats.stale as f64 / goal as f64
+                stats.crossings as f64 / goal as f64,
+                stats.stale as f64 / goal as f64,
+                energy
             );
         }
     }

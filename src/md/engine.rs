@@ -1,7 +1,8 @@
 //! The event-driven core: exact pair-collision and cell-crossing events of rough hard spheres in a periodic cube.
 //!
-//! Every particle keeps its position at its own last-update time (`tloc`) and is advanced lazily.
-//! Each particle holds one predicted collision (partner and the partner's collision counter at
+//! Every particle keeps its position at its own last-update time (`t`) and is advanced lazily,
+//! at collisions only: a crossing changes the cell, not the trajectory, and updates only the
+//! wall time of the axis crossed. Each particle holds one predicted collision (partner and the partner's collision counter at
 //! prediction time, so that a prediction made stale by the partner's later collision is
 //! recognised when it comes up: lazy invalidation) and its next cell crossing. The tournament
 //! tree orders particles by the earlier of the two. Cells are at least one diameter wide, so a
@@ -53,18 +54,21 @@ struct Body {
     v: V3,
 }
 
-/// The particle's own predictions, counters and cell.
+/// The particle's own predictions, counters and cell (one cache line).
 #[derive(Clone, Copy, Debug)]
 struct Slot {
-    /// Collisions so far (the key of lazy invalidation) and the time of the last one (TC model).
+    /// Collisions so far (the key of lazy invalidation).
     count: u32,
-    last_coll: f64,
     coll_t: f64,
+    /// The earliest of `wall_t`, not before the time it was computed.
     cross_t: f64,
+    /// When the trajectory meets the next cell wall along each axis: kept, so that a crossing
+    /// recomputes only the axis it crossed.
+    wall_t: [f64; 3],
     partner: u32,
     /// The partner's collision counter when the collision was predicted.
     pcount: u32,
-    cc: [u32; 3],
+    cc: [u16; 3],
     /// Axis of the next crossing times 2, plus 1 when moving towards larger coordinates.
     dir: u8,
 }
@@ -77,6 +81,9 @@ struct Particle {
     b: Body,
     s: Slot,
 }
+
+// Body and Slot fill one cache line each
+const _: () = assert!(std::mem::size_of::<Particle>() == 128);
 
 /// The event-driven hard-sphere system (equal masses; the collision rule is mass-free).
 pub struct Engine {
@@ -91,6 +98,8 @@ pub struct Engine {
     n: usize,
     p: Vec<Particle>,
     spin: Vec<V3>,
+    /// Time of each particle's last collision (TC model; read at collisions only).
+    last_coll: Vec<f64>,
     /// Box images crossed (for unwrapped displacements) and the unwrapped position at the last
     /// [`Engine::reset_displacements`].
     img: Vec<[i32; 3]>,
@@ -102,7 +111,7 @@ pub struct Engine {
     /// `around[k][c]`: the cells at offsets -1, 0, +1 from cell coordinate `c` along axis `k`
     /// as index contributions (`c`, `c m`, `c m^2`) with the image shift of their particles,
     /// tabulated so that scans do no periodic wrapping.
-    around: [Vec<[(usize, f64); 3]>; 3],
+    around: [Vec<[Near; 3]>; 3],
     tree: EventTree,
     t: f64,
     tc_dt: f64,
@@ -114,6 +123,9 @@ pub struct Engine {
     vbuf: Vec<V3>,
     pub stats: EngineStats,
 }
+
+/// A neighbouring cell along one axis: cell index contribution and image shift.
+type Near = (usize, f64);
 
 /// Cells per side: width at least `sigma` and about `target` wide.
 pub fn cells_per_side(box_len: f64, sigma: f64, target: f64) -> usize {
@@ -171,9 +183,9 @@ impl Engine {
         let cw = box_len / m as f64;
         let slot = Slot {
             count: 0,
-            last_coll: f64::NEG_INFINITY,
             coll_t: f64::INFINITY,
             cross_t: f64::INFINITY,
+            wall_t: [f64::INFINITY; 3],
             partner: NONE,
             pcount: 0,
             cc: [0; 3],
@@ -193,7 +205,7 @@ impl Engine {
                 if p[k] >= box_len {
                     p[k] = 0.0;
                 }
-                parts[i].s.cc[k] = ((p[k] / cw) as usize).min(m - 1) as u32;
+                parts[i].s.cc[k] = ((p[k] / cw) as usize).min(m - 1) as u16;
             }
             parts[i].b = Body {
                 x: p,
@@ -215,6 +227,7 @@ impl Engine {
             n,
             p: parts,
             spin: state.spin,
+            last_coll: vec![f64::NEG_INFINITY; n],
             img: vec![[0; 3]; n],
             origin,
             head: vec![NONE; m * m * m],
@@ -301,7 +314,7 @@ impl Engine {
     }
 
     #[inline(always)]
-    fn cell_index(&self, c: [u32; 3]) -> usize {
+    fn cell_index(&self, c: [u16; 3]) -> usize {
         (c[2] as usize * self.m + c[1] as usize) * self.m + c[0] as usize
     }
 
@@ -363,10 +376,10 @@ impl Engine {
         }
     }
 
-    /// Earliest collision of `i` (at `xi`, `vi`) with the particles of one cell (image `shift`).
+    /// Earliest collision of `i` (at `xi`, `vi`) with the particles of one cell list from `j`
+    /// (image `shift`).
     #[inline(always)]
-    fn scan_cell(&self, i: usize, xi: V3, vi: V3, cell: usize, shift: V3, best: &mut (f64, u32)) {
-        let mut j = self.head[cell];
+    fn scan_list(&self, i: usize, xi: V3, vi: V3, mut j: u32, shift: V3, best: &mut (f64, u32)) {
         while j != NONE {
             let ju = j as usize;
             let bj = &self.p[ju].b;
@@ -397,24 +410,36 @@ impl Engine {
         }
     }
 
-    /// Scans the cells at offsets `lo[k] - 1 ..= hi[k] - 1` (per axis `k`) around `i`'s cell.
+    /// Scans the cells `ax[0] x ax[1] x ax[2]` (index contributions and image shifts per axis,
+    /// z outermost) for collisions of `i`. Fixed-size arrays: the loops unroll completely.
     #[inline(always)]
-    fn scan(&self, i: usize, lo: [usize; 3], hi: [usize; 3], best: &mut (f64, u32)) {
+    fn scan<const NX: usize, const NY: usize, const NZ: usize>(
+        &self,
+        i: usize,
+        ax: ([Near; NX], [Near; NY], [Near; NZ]),
+        best: &mut (f64, u32),
+    ) {
         let xi = self.pos_now(i);
         let vi = self.p[i].b.v;
-        let c = self.p[i].s.cc;
-        let ax = [
-            self.around[0][c[0] as usize],
-            self.around[1][c[1] as usize],
-            self.around[2][c[2] as usize],
-        ];
-        for &(cz, sz) in &ax[2][lo[2]..hi[2]] {
-            for &(cy, sy) in &ax[1][lo[1]..hi[1]] {
-                for &(cx, sx) in &ax[0][lo[0]..hi[0]] {
-                    self.scan_cell(i, xi, vi, cz + cy + cx, [sx, sy, sz], best);
+        for &(cz, sz) in &ax.2 {
+            for &(cy, sy) in &ax.1 {
+                for &(cx, sx) in &ax.0 {
+                    let h = self.head[cz + cy + cx];
+                    self.scan_list(i, xi, vi, h, [sx, sy, sz], best);
                 }
             }
         }
+    }
+
+    /// The three cells around `i`'s along each axis.
+    #[inline(always)]
+    fn around3(&self, i: usize) -> [[Near; 3]; 3] {
+        let c = self.p[i].s.cc;
+        [
+            self.around[0][c[0] as usize],
+            self.around[1][c[1] as usize],
+            self.around[2][c[2] as usize],
+        ]
     }
 
     #[inline(always)]
@@ -433,40 +458,57 @@ impl Engine {
     /// Full collision prediction of `i` over its 27 neighbour cells.
     fn predict_collision(&mut self, i: usize) {
         let mut best = (f64::INFINITY, NONE);
-        self.scan(i, [0; 3], [3; 3], &mut best);
+        let [x, y, z] = self.around3(i);
+        self.scan(i, (x, y, z), &mut best);
         self.store_collision(i, best);
     }
 
-    /// Next cell crossing of `i` (which must be at the current time) from its trajectory.
+    /// When `i`'s trajectory meets the next wall along axis `k` of its cell.
+    #[inline(always)]
+    fn wall_time(&self, i: usize, k: usize) -> f64 {
+        let (b, c) = (&self.p[i].b, self.p[i].s.cc[k]);
+        // the same arithmetic as a branch per sign, with selects: the signs are coin tosses
+        let up = b.v[k] > 0.0;
+        let wall = (c + up as u16) as f64 * self.cw;
+        let t = b.t + (wall - b.x[k]) / b.v[k];
+        if b.v[k] == 0.0 { f64::INFINITY } else { t }
+    }
+
+    /// Next cell crossing of `i` from the kept wall times.
+    #[inline(always)]
+    fn next_crossing(&mut self, i: usize) {
+        let now = self.t;
+        let Particle { b, s } = &mut self.p[i];
+        // minima by `minsd` and integer selects: which wall comes first is a coin toss
+        let w = s.wall_t;
+        let d = [0, 1, 2].map(|k| 2 * k as u8 + (b.v[k] > 0.0) as u8);
+        let dir = if w[1] < w[0] { d[1] } else { d[0] };
+        let w01 = w[0].min(w[1]);
+        let dir = if w[2] < w01 { d[2] } else { dir };
+        let best = w01.min(w[2]);
+        // round-off may put a particle a hair past its wall: cross now, never in the past
+        s.cross_t = best.max(now);
+        s.dir = dir;
+    }
+
+    /// Next cell crossing of `i` after its trajectory changed.
     #[inline(always)]
     fn predict_crossing(&mut self, i: usize) {
-        let b = self.p[i].b;
-        let c = self.p[i].s.cc;
-        let mut best = f64::INFINITY;
-        let mut dir = 0u8;
-        for k in 0..3 {
-            let dt = if b.v[k] > 0.0 {
-                ((c[k] + 1) as f64 * self.cw - b.x[k]) / b.v[k]
-            } else if b.v[k] < 0.0 {
-                (c[k] as f64 * self.cw - b.x[k]) / b.v[k]
-            } else {
-                f64::INFINITY
-            };
-            if dt < best {
-                best = dt;
-                dir = 2 * k as u8 + (b.v[k] > 0.0) as u8;
-            }
-        }
-        // round-off may put a particle a hair past its boundary
-        let s = &mut self.p[i].s;
-        s.cross_t = b.t + best.max(0.0);
-        s.dir = dir;
+        self.p[i].s.wall_t = [0, 1, 2].map(|k| self.wall_time(i, k));
+        self.next_crossing(i);
     }
 
     #[inline(always)]
     fn schedule(&mut self, i: usize) {
         let s = &self.p[i].s;
         self.tree.update(i, s.coll_t.min(s.cross_t));
+    }
+
+    /// [`Engine::schedule`] for the particle whose event is being processed.
+    #[inline(always)]
+    fn schedule_top(&mut self, i: usize) {
+        let s = &self.p[i].s;
+        self.tree.update_top(i, s.coll_t.min(s.cross_t));
     }
 
     /// Recomputes every prediction (after the state changed globally).
@@ -500,7 +542,7 @@ impl Engine {
             if self.p[j].s.count != s.pcount {
                 self.stats.stale += 1;
                 self.predict_collision(i);
-                self.schedule(i);
+                self.schedule_top(i);
                 return Event::Stale;
             }
             self.collide(i, j);
@@ -525,8 +567,7 @@ impl Engine {
         }
         let d = norm2(r).sqrt();
         let e = [r[0] / d, r[1] / d, r[2] / d];
-        let tc = self.t - self.p[i].s.last_coll < self.tc_dt
-            || self.t - self.p[j].s.last_coll < self.tc_dt;
+        let tc = self.t - self.last_coll[i] < self.tc_dt || self.t - self.last_coll[j] < self.tc_dt;
         let mat = if tc { &self.tc_mat } else { &self.mat };
         let (mut vi, mut vj) = (self.p[i].b.v, self.p[j].b.v);
         let before = norm2(vi) + norm2(vj);
@@ -547,58 +588,63 @@ impl Engine {
         }
         self.p[i].s.count = self.p[i].s.count.wrapping_add(1);
         self.p[j].s.count = self.p[j].s.count.wrapping_add(1);
-        self.p[i].s.last_coll = self.t;
-        self.p[j].s.last_coll = self.t;
+        self.last_coll[i] = self.t;
+        self.last_coll[j] = self.t;
         self.stats.collisions += 1;
         self.stats.tc_collisions += tc as u64;
         for k in [i, j] {
             self.predict_collision(k);
             self.predict_crossing(k);
-            self.schedule(k);
         }
+        // i is still at the top of the tree until it is rescheduled
+        self.schedule_top(i);
+        self.schedule(j);
     }
 
     fn cross(&mut self, i: usize) {
+        self.tree.prefetch_path(i);
         self.stats.crossings += 1;
-        self.advance(i);
+        // the trajectory goes on unchanged: the particle keeps its reference point (x, t)
         self.unlink(i);
         let dir = self.p[i].s.dir;
         let k = (dir / 2) as usize;
         let up = dir & 1 == 1;
-        let c = self.p[i].s.cc[k];
-        let c = if up {
-            if c as usize + 1 == self.m {
-                self.p[i].b.x[k] -= self.l;
-                self.img[i][k] += 1;
-                0
-            } else {
-                c + 1
-            }
-        } else if c == 0 {
+        // one step up or down (a select), then the rare wrap through the periodic boundary
+        let c = self.p[i].s.cc[k] as i64 + if up { 1 } else { -1 };
+        let c = if c == self.m as i64 {
+            self.p[i].b.x[k] -= self.l;
+            self.img[i][k] += 1;
+            0
+        } else if c < 0 {
             self.p[i].b.x[k] += self.l;
             self.img[i][k] -= 1;
-            (self.m - 1) as u32
+            (self.m - 1) as u16
         } else {
-            c - 1
+            c as u16
         };
         self.p[i].s.cc[k] = c;
         self.link(i);
-        self.predict_crossing(i);
+        self.p[i].s.wall_t[k] = self.wall_time(i, k);
+        self.next_crossing(i);
         // The trajectory is unchanged: a still-valid prediction stays the best over the cells
         // already scanned, and only the slab of newly adjacent cells needs a look.
         let (p, pc, ct) = (self.p[i].s.partner, self.p[i].s.pcount, self.p[i].s.coll_t);
         if p == NONE || self.p[p as usize].s.count == pc {
-            let (mut lo, mut hi) = ([0; 3], [3; 3]);
-            (lo[k], hi[k]) = if up { (2, 3) } else { (0, 1) };
+            let [x, y, z] = self.around3(i);
+            let d = if up { 2 } else { 0 };
             let mut best = (ct, p);
-            self.scan(i, lo, hi, &mut best);
+            match k {
+                0 => self.scan(i, ([x[d]], y, z), &mut best),
+                1 => self.scan(i, (x, [y[d]], z), &mut best),
+                _ => self.scan(i, (x, y, [z[d]]), &mut best),
+            }
             if best.1 != p {
                 self.store_collision(i, best);
             }
         } else {
             self.predict_collision(i);
         }
-        self.schedule(i);
+        self.schedule_top(i);
     }
 
     /// Brings every particle to the current time, applies `v <- lambda (v - shift)`,
@@ -614,7 +660,7 @@ impl Engine {
                 b.v[k] = lambda * (b.v[k] - shift[k]);
                 self.spin[i][k] *= lambda;
             }
-            self.p[i].s.last_coll = (self.p[i].s.last_coll - t) / lambda;
+            self.last_coll[i] = (self.last_coll[i] - t) / lambda;
         }
         self.t = 0.0;
         self.v2sum = self.p.iter().map(|p| norm2(p.b.v)).sum();
@@ -688,12 +734,12 @@ impl Engine {
         for i in 0..self.n {
             let c = self.p[i].s.cc;
             for dz in -1..=1 {
-                let (cz, _) = self.wrap(c[2], dz);
+                let (cz, _) = self.wrap(c[2] as u32, dz);
                 for dy in -1..=1 {
-                    let (cy, _) = self.wrap(c[1], dy);
+                    let (cy, _) = self.wrap(c[1] as u32, dy);
                     for dx in -1..=1 {
-                        let (cx, _) = self.wrap(c[0], dx);
-                        let mut j = self.head[self.cell_index([cx, cy, cz])];
+                        let (cx, _) = self.wrap(c[0] as u32, dx);
+                        let mut j = self.head[self.cell_index([cx as u16, cy as u16, cz as u16])];
                         while j != NONE {
                             let ju = j as usize;
                             if ju > i {

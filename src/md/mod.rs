@@ -11,6 +11,7 @@
 
 mod engine;
 mod init;
+mod mem;
 mod run;
 mod tree;
 

@@ -14,6 +14,21 @@ type Node = (f64, u32);
 #[repr(C, align(64))]
 struct Group([Node; 4]);
 
+/// Earliest of four sibling nodes (the first of equal keys: lowest index).
+#[inline(always)]
+fn min4(g: &[Node; 4]) -> Node {
+    let a = if g[1].0 < g[0].0 { g[1] } else { g[0] };
+    let b = if g[3].0 < g[2].0 { g[3] } else { g[2] };
+    if b.0 < a.0 { b } else { a }
+}
+
+/// Group and entry of logical node `x` (stored at flat position `x + 3`).
+#[inline(always)]
+fn place(x: usize) -> (usize, usize) {
+    let p = x + 3;
+    (p / 4, p % 4)
+}
+
 /// Logical node `x` (root 0) has children `4x + 1 ..= 4x + 4`; node `x` is stored at flat
 /// position `x + 3` (entry `(x + 3) % 4` of `group[(x + 3) / 4]`), so the children of `x`
 /// fill exactly `group[x + 1]` and the root sits alone in `group[0]`. Leaves are the nodes of
@@ -47,16 +62,13 @@ impl EventTree {
     /// Earliest of node `x`'s four children (the first of equal keys: lowest index).
     #[inline(always)]
     fn winner(&self, x: usize) -> Node {
-        let g = &self.group[x + 1].0;
-        let a = if g[1].0 < g[0].0 { g[1] } else { g[0] };
-        let b = if g[3].0 < g[2].0 { g[3] } else { g[2] };
-        if b.0 < a.0 { b } else { a }
+        min4(&self.group[x + 1].0)
     }
 
     #[inline(always)]
     fn node_mut(&mut self, x: usize) -> &mut Node {
-        let p = x + 3;
-        &mut self.group[p / 4].0[p % 4]
+        let (gi, ei) = place(x);
+        &mut self.group[gi].0[ei]
     }
 
     /// Recomputes every internal node (after many keys changed at once).
@@ -78,15 +90,49 @@ impl EventTree {
     #[inline(always)]
     pub fn update(&mut self, i: usize, k: f64) {
         let mut x = self.first + i;
-        self.node_mut(x).0 = k;
-        while x > 0 {
-            x = (x - 1) / 4;
-            let w = self.winner(x);
-            let n = self.node_mut(x);
-            if n.1 == w.1 && n.0.to_bits() == w.0.to_bits() {
+        let mut cur: Node = (k, i as u32);
+        // node x sits in group (x + 3) / 4 at entry (x + 3) % 4, and that group holds the
+        // children of its parent (x - 1) / 4: writing a node and taking the minimum of its
+        // group gives the parent, one group per level
+        loop {
+            let (gi, ei) = place(x);
+            let g = &mut self.group[gi].0;
+            let e = &mut g[ei];
+            if e.1 == cur.1 && e.0.to_bits() == cur.0.to_bits() {
                 return;
             }
-            *n = w;
+            *e = cur;
+            if x == 0 {
+                return;
+            }
+            cur = min4(g);
+            x = (x - 1) / 4;
+        }
+    }
+
+    /// As [`EventTree::update`] for the particle at the top: every node on its path held it,
+    /// so nearly every node changes and the test for an early stop seldom pays.
+    #[inline(always)]
+    pub fn update_top(&mut self, i: usize, k: f64) {
+        let mut x = self.first + i;
+        let mut cur: Node = (k, i as u32);
+        while x > 0 {
+            let (gi, ei) = place(x);
+            let g = &mut self.group[gi].0;
+            g[ei] = cur;
+            cur = min4(g);
+            x = (x - 1) / 4;
+        }
+        self.group[0].0[3] = cur;
+    }
+
+    /// Starts loading the groups on particle `i`'s path (before an update of `i`).
+    #[inline(always)]
+    pub fn prefetch_path(&self, i: usize) {
+        let mut x = self.first + i;
+        while x > 0 {
+            super::mem::prefetch(&self.group[place(x).0]);
+            x = (x - 1) / 4;
         }
     }
 
@@ -115,13 +161,19 @@ mod tests {
                     .wrapping_add(1442695040888963407);
                 let i = (s >> 33) as usize % n;
                 let k = ((s >> 40) % 50) as f64;
-                keys[i] = k;
-                if step % 97 == 0 {
+                if step % 3 == 0 {
+                    // the top's own update, as after its event
+                    let (top, _) = t.top();
+                    keys[top] = k;
+                    t.update_top(top, k);
+                } else if step % 97 == 0 {
+                    keys[i] = k;
                     for (j, &kj) in keys.iter().enumerate() {
                         t.set_key(j, kj);
                     }
                     t.build();
                 } else {
+                    keys[i] = k;
                     t.update(i, k);
                 }
                 let best = (0..n).fold(0, |b, j| if keys[j] < keys[b] { j } else { b });
