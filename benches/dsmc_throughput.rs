@@ -1,6 +1,7 @@
 //! Collisions per second of the DSMC for the default scene (eps = beta = 0.9, q = 0.4, spins
 //! and tracers on) at N = 1e4 ... 1e7, on 1 and 2 threads. Stepping time only (the initial
-//! state is timed apart). Run: `cargo bench --bench dsmc_throughput` (optionally `-- QUICK`).
+//! state is timed apart), for one replica and for the default scene's two. Run:
+//! `cargo bench --bench dsmc_throughput` (optionally `-- QUICK`).
 
 use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
 use dsmc::model::Material;
@@ -26,17 +27,23 @@ fn cfg(n: usize, collisions: f64) -> DsmcConfig {
     }
 }
 
-fn measure(n: usize, threads: usize, total_collisions: f64) -> (f64, f64, f64) {
+/// Collisions per second of stepping (initial states timed apart) for `replicas` replicas of
+/// `n` particles on `threads` threads, about `total_collisions` in all.
+fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64) -> (f64, f64, f64) {
     // collisions per particle so that the run does about `total_collisions` collisions
-    let c = (2.0 * total_collisions / n as f64).max(2.0);
+    let c = (2.0 * total_collisions / (n * replicas) as f64).max(2.0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
-    let recs = pool.install(|| run_replicas(&cfg(n, c), 1, &Control::default()));
-    let r = &recs[0];
-    let rate = r.counters.collisions as f64 / r.timing.step_s;
-    (rate, r.timing.step_s, r.timing.init_s)
+    let t0 = std::time::Instant::now();
+    let recs = pool.install(|| run_replicas(&cfg(n, c), replicas, &Control::default()));
+    let wall = t0.elapsed().as_secs_f64();
+    // replicas start together, so the stepping time is the wall time after the longest start
+    let init = recs.iter().map(|r| r.timing.init_s).fold(0.0, f64::max);
+    let step = wall - init;
+    let collisions: u64 = recs.iter().map(|r| r.counters.collisions).sum();
+    (collisions as f64 / step, step, init)
 }
 
 fn main() {
@@ -46,28 +53,35 @@ fn main() {
         "DSMC throughput, default scene (eps = beta = 0.9, q = 0.4, rotation + tracers), block 4096, dtau 1"
     );
     println!(
-        "{:>10} {:>8} {:>14} {:>10} {:>10} {:>12}",
-        "N", "threads", "collisions/s", "step_s", "init_s", "ns/collision"
+        "1 replica: the blocks of one gas share the threads; 2 replicas (the default scene's): each thread mostly runs its own"
+    );
+    println!(
+        "{:>10} {:>8} {:>8} {:>14} {:>10} {:>10} {:>12}",
+        "N", "replicas", "threads", "collisions/s", "step_s", "init_s", "ns/collision"
     );
     let mut base = None;
     for &n in &[10_000usize, 100_000, 1_000_000, 10_000_000] {
-        let mut one = 0.0;
-        for threads in [1, 2] {
-            let (rate, step, init) = measure(n, threads, total);
-            println!(
-                "{n:>10} {threads:>8} {rate:>14.3e} {step:>10.2} {init:>10.2} {:>12.1}",
-                1e9 / rate
-            );
-            if threads == 1 {
-                one = rate;
-                base.get_or_insert(rate);
-            } else {
+        for replicas in [1, 2] {
+            let mut one = 0.0;
+            for threads in [1, 2] {
+                let (rate, step, init) = measure(n, threads, replicas, total);
                 println!(
-                    "{:>10} speed-up on 2 threads: {:.2}; cost per collision against N = 1e4 (1 thread): {:.2}",
-                    "",
-                    rate / one,
-                    base.unwrap() / one
+                    "{n:>10} {replicas:>8} {threads:>8} {rate:>14.3e} {step:>10.2} {init:>10.2} {:>12.1}",
+                    1e9 / rate
                 );
+                if threads == 1 {
+                    one = rate;
+                    if replicas == 1 {
+                        base.get_or_insert(rate);
+                    }
+                } else {
+                    println!(
+                        "{:>10} speed-up on 2 threads: {:.2}; cost per collision against N = 1e4 (1 replica, 1 thread): {:.2}",
+                        "",
+                        rate / one,
+                        base.unwrap() / one
+                    );
+                }
             }
         }
     }

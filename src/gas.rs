@@ -6,12 +6,11 @@
 pub struct Gas {
     pub v: [Vec<f64>; 3],
     pub s: [Vec<f64>; 3],
-    /// Displacement since the start of the current MSD segment.
+    /// Displacement since the start of the current MSD segment (within a step, while the
+    /// collisions run, it is held as `x - v t`: see `dsmc::block`).
     pub x: [Vec<f64>; 3],
     /// Displacement over the previous MSD segment.
     pub p: [Vec<f64>; 3],
-    /// Time (within the current step) up to which `x` has been advanced.
-    pub t: Vec<f64>,
 }
 
 impl Gas {
@@ -25,7 +24,6 @@ impl Gas {
             s: arr(spin),
             x: arr(track),
             p: arr(track),
-            t: vec![0.0; if track { n } else { 0 }],
         }
     }
     pub fn len(&self) -> usize {
@@ -38,11 +36,11 @@ impl Gas {
         !self.s[0].is_empty()
     }
     pub fn is_tracked(&self) -> bool {
-        !self.t.is_empty()
+        !self.x[0].is_empty()
     }
     /// Bytes of particle data held (what the memory figures of validation/README.md count).
     pub fn bytes(&self) -> usize {
-        let arrays = 3 + 3 * (self.has_spin() as usize) + 7 * (self.is_tracked() as usize);
+        let arrays = 3 + 3 * (self.has_spin() as usize) + 6 * (self.is_tracked() as usize);
         arrays * self.len() * std::mem::size_of::<f64>()
     }
 }

@@ -283,7 +283,8 @@ struct Checkpoint {
     replicas: Vec<Replica>,
 }
 
-const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/1";
+// 2: the tracers store `x - v t` (no per-particle clock array)
+const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/2";
 
 fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(), String> {
     let ck = Checkpoint {

@@ -6,8 +6,7 @@ use rand::SeedableRng;
 
 fn block_step_on(v: [Vec<f64>; 3], dt: f64) -> CollisionStats {
     let [mut a, mut b, mut c] = v;
-    let (mut e0, mut e1, mut e2, mut e3, mut e4, mut e5, mut e6, mut e7, mut e8, mut e9) = (
-        vec![],
+    let (mut e0, mut e1, mut e2, mut e3, mut e4, mut e5, mut e6, mut e7, mut e8) = (
         vec![],
         vec![],
         vec![],
@@ -23,7 +22,6 @@ fn block_step_on(v: [Vec<f64>; 3], dt: f64) -> CollisionStats {
         s: [&mut e0, &mut e1, &mut e2],
         x: [&mut e3, &mut e4, &mut e5],
         p: [&mut e6, &mut e7, &mut e8],
-        t: &mut e9,
     };
     let s2 = view
         .v

@@ -18,7 +18,10 @@
 //! The only approximation is that partners are drawn from `G - 1` instead of `N - 1` particles
 //! for the duration of a step: correlations of relative order `1/G`, which the tests measure
 //! against a single block holding the whole gas (the exact Kac process). Displacements are
-//! advanced lazily from each particle's last collision, so they are exact too.
+//! exact too: during a step each particle's `x` holds `x(t) - v t`, its displacement
+//! extrapolated back to the step's start along its current velocity, which stays constant
+//! between its collisions; a collision at time `t` that changes `v` to `v'` adds `(v - v') t`,
+//! and the closing pass of the step (`engine.rs`) restores `x(dt) = x + v dt`.
 
 use crate::model::{Material, collide_rough, collide_smooth, sample_contact_direction};
 use crate::observe::{BlockMoments, Sum};
@@ -32,7 +35,6 @@ pub struct BlockView<'a> {
     pub s: [&'a mut [f64]; 3],
     pub x: [&'a mut [f64]; 3],
     pub p: [&'a mut [f64]; 3],
-    pub t: &'a mut [f64],
 }
 
 impl BlockView<'_> {
@@ -85,12 +87,12 @@ const ACC_BITS: u32 = 22;
 const PACKED_MAX: usize = 1 << 16;
 
 /// A uniform unordered pair of distinct indices below `g` and `ACC_BITS` uniform bits, all
-/// independent (disjoint bit fields of uniform words).
+/// independent (disjoint bit fields of uniform words). `PACKED` iff `g <= PACKED_MAX`.
 #[inline(always)]
-fn candidate(rng: &mut Rng, g: usize) -> (usize, usize, u64) {
+fn candidate<const PACKED: bool>(rng: &mut Rng, g: usize) -> (usize, usize, u64) {
     let r = rng.next_u64();
     let (i, mut j, acc);
-    if g <= PACKED_MAX {
+    if PACKED {
         const F: u64 = (1 << 21) - 1;
         i = below::<21>(r >> 43, g as u64, rng);
         j = below::<21>((r >> ACC_BITS) & F, g as u64 - 1, rng);
@@ -172,25 +174,90 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     let g = b.len();
     assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
     assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
-    assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g) && b.t.len() == g));
+    assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g)));
     let mut st = CollisionStats {
         s2_at: Vec::with_capacity(checkpoints + 1),
         ..Default::default()
     };
-    let mut s2 = start.s2;
     if g < 2 {
-        st.s2_at.resize(checkpoints + 1, s2);
+        st.s2_at.resize(checkpoints + 1, start.s2);
         return st;
     }
+    // SAFETY (of every access through these pointers in `run`): they come from distinct `&mut`
+    // slices borrowed for the whole call, every index used is below `g`, and with SPIN (TRACK)
+    // every spin (tracking) slice has length `g` (asserted above); the slices themselves are
+    // not touched while the pointers are in use.
+    let ptrs = Ptrs {
+        v: b.v.each_mut().map(|a| a.as_mut_ptr()),
+        s: b.s.each_mut().map(|a| a.as_mut_ptr()),
+        x: b.x.each_mut().map(|a| a.as_mut_ptr()),
+        p: b.p.each_mut().map(|a| a.as_mut_ptr()),
+    };
+    let s2 = if g <= PACKED_MAX {
+        unsafe { run::<SPIN, TRACK, true>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st) }
+    } else {
+        unsafe { run::<SPIN, TRACK, false>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st) }
+    };
+    st.s2_at.resize(checkpoints + 1, s2);
+    st
+}
+
+/// Base pointers of a block's arrays, held in locals so that the collision loop does not reload
+/// them from the [`BlockView`].
+struct Ptrs {
+    v: [*mut f64; 3],
+    s: [*mut f64; 3],
+    x: [*mut f64; 3],
+    p: [*mut f64; 3],
+}
+
+/// The collision loop of [`collide_block`] (`PACKED`: candidates from one word); returns the
+/// final `sum v^2`.
+///
+/// # Safety
+/// Every pointer of `ptrs` must be valid for reads and writes of `g` elements (the spin ones
+/// with SPIN, the tracking ones with TRACK), the arrays must not overlap, and nothing else may
+/// access them during the call.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn run<const SPIN: bool, const TRACK: bool, const PACKED: bool>(
+    mat: &Material,
+    ptrs: &Ptrs,
+    g: usize,
+    start: BlockStart,
+    dt: f64,
+    checkpoints: usize,
+    rng: &mut Rng,
+    st: &mut CollisionStats,
+) -> f64 {
+    let Ptrs { v, s, x, p } = *ptrs;
+    // SAFETY: the caller's contract; `i < g` wherever these are called.
+    let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
+    let sto = |a: [*mut f64; 3], i: usize, w: [f64; 3]| unsafe {
+        *a[0].add(i) = w[0];
+        *a[1].add(i) = w[1];
+        *a[2].add(i) = w[2];
+    };
+    let mut s2 = start.s2;
     // |v_i - v_j| <= |v_i| + |v_j| <= 2 max |v|: a majorant of every candidate (the mean
     // velocity is removed every step, so centring on 0 costs nothing in acceptance).
     let mut vmax2 = start.vmax2;
     let mut gmax = 2.0 * vmax2.sqrt() + 1e-300;
+    let mut gmax2 = gmax * gmax;
     let mut rate = 0.5 * g as f64 * gmax;
     // the acceptance field `acc` stands for U = (acc + V) / 2^ACC_BITS, V uniform in [0, 1)
     let mut unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
     let h = dt / checkpoints as f64;
+    // the next checkpoint, and its time (infinite once all are recorded)
+    let ck_time = |n: usize| {
+        if n <= checkpoints {
+            n as f64 * h
+        } else {
+            f64::INFINITY
+        }
+    };
     let mut next_ck = 0usize;
+    let mut t_ck = ck_time(0);
     let mut t = 0.0;
     // Candidates form a Poisson process of rate `rate`, and the state, so the rate, changes only
     // at accepted ones. Candidate times are independent of their pairs and acceptance draws, so
@@ -200,142 +267,98 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     // rejected ones (no state change): the candidate is dropped and the step is over. Long runs
     // of rejections advance the clock every CLOCK_CHUNK candidates (Gamma sums add up).
     let mut k = 0u32;
-    loop {
-        let (i, j, acc) = candidate(rng, g);
-        k += 1;
-        // SAFETY: `candidate` returns indices below `g`, the common length of every array here.
-        let load = |i: usize, j: usize| unsafe {
-            (
-                [
-                    *b.v[0].get_unchecked(i),
-                    *b.v[1].get_unchecked(i),
-                    *b.v[2].get_unchecked(i),
-                ],
-                [
-                    *b.v[0].get_unchecked(j),
-                    *b.v[1].get_unchecked(j),
-                    *b.v[2].get_unchecked(j),
-                ],
-            )
-        };
-        let (v1, v2) = load(i, j);
-        let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
-        let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
-        // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper end an
-        // acceptance; in between (rarely) the remaining bits V are drawn: the test stays exact.
-        let lo = acc as f64 * unit;
-        let accepted = if lo * lo >= gg {
-            false
-        } else {
-            let hi = lo + unit;
-            hi * hi <= gg || {
-                let u = lo + uniform(rng) * unit;
-                u * u < gg
+    let (mut cands, mut colls, mut viols) = (0u64, 0u64, 0u64);
+    'step: loop {
+        // the candidates up to the next accepted one (the inner loop, run ~4 times per collision)
+        let (i, j, gg) = loop {
+            let (i, j, acc) = candidate::<PACKED>(rng, g);
+            k += 1;
+            let (v1, v2) = (ld(v, i), ld(v, j));
+            let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
+            let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
+            // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper
+            // end an acceptance; in between (rarely) the remaining bits V are drawn: the test
+            // stays exact.
+            let lo = acc as f64 * unit;
+            let accepted = if lo * lo >= gg {
+                false
+            } else {
+                let hi = lo + unit;
+                hi * hi <= gg || {
+                    let u = lo + uniform(rng) * unit;
+                    u * u < gg
+                }
+            };
+            if accepted {
+                break (i, j, gg);
+            }
+            if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
+                break 'step;
             }
         };
-        if !accepted {
-            if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut st.candidates, rng)
-            {
-                break;
-            }
-            continue;
-        }
-        if advance_clock(&mut t, &mut k, rate, dt, &mut st.candidates, rng) {
+        if advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
             break;
         }
         // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
-        st.violations += (gg > gmax * gmax) as u64;
-        while next_ck <= checkpoints && (next_ck as f64) * h <= t {
+        viols += (gg > gmax2) as u64;
+        while t_ck <= t {
             st.s2_at.push(s2);
             next_ck += 1;
+            t_ck = ck_time(next_ck);
         }
-        st.collisions += 1;
+        colls += 1;
         // Reload the pair (from L1) rather than keep it live through the candidate loop, where
         // holding six velocities spills registers on every (mostly rejected) candidate.
-        let (v1, v2) = load(std::hint::black_box(i), j);
+        let (v1, v2) = (ld(v, std::hint::black_box(i)), ld(v, j));
         let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
         let gabs = gg.sqrt();
         let e = sample_contact_direction(rng, v12, gabs);
         let (mut a, mut c) = (v1, v2);
-        // SAFETY (all unchecked accesses below): `i, j < g`, and with SPIN (TRACK) every spin
-        // (tracking) array has length `g`, asserted at the top.
+        // particles i and j swap slots as they collide: i moves to slot j and vice versa
         if SPIN {
-            let [sx, sy, sz] = &mut b.s;
-            let (sx, sy, sz) = (&mut **sx, &mut **sy, &mut **sz);
-            unsafe {
-                let mut s1 = [
-                    *sx.get_unchecked(i),
-                    *sy.get_unchecked(i),
-                    *sz.get_unchecked(i),
-                ];
-                let mut s2v = [
-                    *sx.get_unchecked(j),
-                    *sy.get_unchecked(j),
-                    *sz.get_unchecked(j),
-                ];
-                collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
-                // swap slots: particle i moves to slot j and vice versa
-                *sx.get_unchecked_mut(j) = s1[0];
-                *sy.get_unchecked_mut(j) = s1[1];
-                *sz.get_unchecked_mut(j) = s1[2];
-                *sx.get_unchecked_mut(i) = s2v[0];
-                *sy.get_unchecked_mut(i) = s2v[1];
-                *sz.get_unchecked_mut(i) = s2v[2];
-            }
+            let (mut s1, mut s2v) = (ld(s, i), ld(s, j));
+            collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
+            sto(s, j, s1);
+            sto(s, i, s2v);
         } else {
             collide_smooth(mat, e, &mut a, &mut c);
         }
         if TRACK {
-            let bt = &mut *b.t;
-            for (xk, pk, (&w1, &w2)) in
-                b.x.iter_mut()
-                    .zip(b.p.iter_mut())
-                    .zip(v1.iter().zip(&v2))
-                    .map(|((x, p), w)| (x, p, w))
-            {
-                unsafe {
-                    let xi = *xk.get_unchecked(i) + w1 * (t - *bt.get_unchecked(i));
-                    let xj = *xk.get_unchecked(j) + w2 * (t - *bt.get_unchecked(j));
-                    *xk.get_unchecked_mut(j) = xi;
-                    *xk.get_unchecked_mut(i) = xj;
-                    let (pi, pj) = (*pk.get_unchecked(i), *pk.get_unchecked(j));
-                    *pk.get_unchecked_mut(i) = pj;
-                    *pk.get_unchecked_mut(j) = pi;
-                }
-            }
-            unsafe {
-                *bt.get_unchecked_mut(i) = t;
-                *bt.get_unchecked_mut(j) = t;
-            }
+            // `x - v t` is continuous at the collision: `x' = x + (v - v') t`, where the change
+            // of `v` is opposite for the two particles (momentum is conserved; up to rounding)
+            let d: [f64; 3] = std::array::from_fn(|k| (v1[k] - a[k]) * t);
+            let (x1, x2) = (ld(x, i), ld(x, j));
+            let xi: [f64; 3] = std::array::from_fn(|k| x1[k] + d[k]);
+            let xj: [f64; 3] = std::array::from_fn(|k| x2[k] - d[k]);
+            sto(x, j, xi);
+            sto(x, i, xj);
+            let (p1, p2) = (ld(p, i), ld(p, j));
+            sto(p, i, p2);
+            sto(p, j, p1);
         }
-        unsafe {
-            *b.v[0].get_unchecked_mut(j) = a[0];
-            *b.v[1].get_unchecked_mut(j) = a[1];
-            *b.v[2].get_unchecked_mut(j) = a[2];
-            *b.v[0].get_unchecked_mut(i) = c[0];
-            *b.v[1].get_unchecked_mut(i) = c[1];
-            *b.v[2].get_unchecked_mut(i) = c[2];
-        }
+        sto(v, j, a);
+        sto(v, i, c);
         let (a2, c2) = (
             a[0] * a[0] + a[1] * a[1] + a[2] * a[2],
             c[0] * c[0] + c[1] * c[1] + c[2] * c[2],
         );
-        s2 += (a2 + c2) - gg_sum(v1, v2);
+        // |a|^2 + |c|^2 = (|a + c|^2 + |a - c|^2) / 2 and a + c = v1 + v2 (momentum; up to
+        // rounding), so the pair's v^2 changes by (|a - c|^2 - |v1 - v2|^2) / 2
+        let ac = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
+        s2 += 0.5 * ((ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2]) - gg);
         let m2 = a2.max(c2);
         if m2 > vmax2 {
             vmax2 = m2;
             gmax = 2.0 * vmax2.sqrt();
+            gmax2 = gmax * gmax;
             rate = 0.5 * g as f64 * gmax;
             unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
         }
     }
-    st.s2_at.resize(checkpoints + 1, s2);
-    st
-}
-
-#[inline(always)]
-fn gg_sum(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) + (b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    st.candidates += cands;
+    st.collisions += colls;
+    st.violations += viols;
+    s2
 }
 
 /// The block's `sum v^2` and `max v^2` when its collisions start.
@@ -357,7 +380,7 @@ pub struct Prepared {
 /// Compensated sums by Knuth's branch-free TwoSum, in `L` independent lanes: every addition's
 /// rounding error is recovered exactly and accumulated in `lo`, the same error-free scheme (and
 /// accuracy) as the Neumaier sum of `observe::Sum`, but without its data-dependent branch and
-/// with lanes the compiler can put side by side in SIMD registers (two particles at a time).
+/// in lanes side by side in SIMD registers. It adds up the plain partial sums of [`CHUNK`]s.
 #[derive(Clone, Copy)]
 struct TwoSum<const L: usize> {
     hi: [f64; L],
@@ -406,7 +429,19 @@ fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
     std::array::from_fn(f)
 }
 
-/// The moment sums of [`BlockMoments`], accumulated with [`TwoSum`].
+/// Particles of the opening pass whose moment terms are summed plainly before the partial sums
+/// enter the compensated accumulators: `CHUNK / LANES = 32` terms per lane.
+///
+/// Error bound: a plain sum of `k` terms carries a rounding error of at most `(k - 1) u` times
+/// the sum of their magnitudes (`u = 2^-53`); the [`TwoSum`] additions that follow are
+/// error-free. So every block sum (and, with the compensated merge across blocks, every sum over
+/// the whole gas) is within `31 u < 3.5e-15` of the exact sum, relative to the sum of the
+/// magnitudes of its terms: `3.5e-15` relative for the positive moments (`v^2, v^4, ...`) and
+/// `3.5e-15 sum |v|` absolute for the momentum. The compensated sums of every term cost about
+/// four times as many instructions for a precision no observable can use.
+const CHUNK: usize = 64;
+
+/// The moment sums of [`BlockMoments`]: chunks' plain partial sums, accumulated with [`TwoSum`].
 #[derive(Clone, Copy, Default)]
 struct MomentAcc {
     v: [TwoSum<LANES>; 3],
@@ -418,24 +453,33 @@ struct MomentAcc {
     vs2: TwoSum<LANES>,
 }
 
+/// Plain per-lane sums of one chunk, in the order of [`MomentAcc`].
+#[derive(Clone, Copy, Default)]
+struct Partial {
+    v: [Lanes; 3],
+    v2: Lanes,
+    v4: Lanes,
+    s2: Lanes,
+    s4: Lanes,
+    v2s2: Lanes,
+    vs2: Lanes,
+    /// Lane-wise `max |v|^2`.
+    vmax2: Lanes,
+}
+
 impl MomentAcc {
-    /// Translational moments; `v2 = |v|^2`.
-    #[inline(always)]
-    fn add_v(&mut self, v: [Lanes; 3], v2: Lanes) {
+    fn add(&mut self, p: &Partial, spin: bool) {
         for k in 0..3 {
-            self.v[k].add(v[k]);
+            self.v[k].add(p.v[k]);
         }
-        self.v2.add(v2);
-        self.v4.add(lanes(|l| v2[l] * v2[l]));
-    }
-    #[inline(always)]
-    fn add_s(&mut self, v: [Lanes; 3], v2: Lanes, s: [Lanes; 3]) {
-        let s2 = lanes(|l| s[0][l] * s[0][l] + s[1][l] * s[1][l] + s[2][l] * s[2][l]);
-        let vs = lanes(|l| v[0][l] * s[0][l] + v[1][l] * s[1][l] + v[2][l] * s[2][l]);
-        self.s2.add(s2);
-        self.s4.add(lanes(|l| s2[l] * s2[l]));
-        self.v2s2.add(lanes(|l| v2[l] * s2[l]));
-        self.vs2.add(lanes(|l| vs[l] * vs[l]));
+        self.v2.add(p.v2);
+        self.v4.add(p.v4);
+        if spin {
+            self.s2.add(p.s2);
+            self.s4.add(p.s4);
+            self.v2s2.add(p.v2s2);
+            self.vs2.add(p.vs2);
+        }
     }
     fn moments(&self, n: usize) -> BlockMoments {
         BlockMoments {
@@ -451,9 +495,62 @@ impl MomentAcc {
     }
 }
 
-/// The opening pass of a step, fused into one sweep of the block: the transform
-/// `v <- lambda (v - shift)`, `s <- lambda s`; the moments; the (half-)kick of standard deviation
-/// `kick.0` per component; and the majorant data for the collisions.
+#[inline(always)]
+fn add_lanes(a: &mut Lanes, x: Lanes) {
+    for l in 0..LANES {
+        a[l] += x[l];
+    }
+}
+
+/// Transforms `LANES` particles (`v <- lambda (v - shift)`, `s <- lambda s`) and adds their
+/// moment terms to `p`. Lanes beyond `m` are padding: their terms are exact zeros.
+#[inline(always)]
+fn group<const SPIN: bool>(
+    p: &mut Partial,
+    v: [Lanes; 3],
+    s: [Lanes; 3],
+    m: usize,
+    lambda: f64,
+    shift: [f64; 3],
+) -> ([Lanes; 3], [Lanes; 3]) {
+    let v: [Lanes; 3] = std::array::from_fn(|k| {
+        lanes(|l| {
+            if l < m {
+                lambda * (v[k][l] - shift[k])
+            } else {
+                0.0
+            }
+        })
+    });
+    let v2 = lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l]);
+    for k in 0..3 {
+        add_lanes(&mut p.v[k], v[k]);
+    }
+    add_lanes(&mut p.v2, v2);
+    add_lanes(&mut p.v4, lanes(|l| v2[l] * v2[l]));
+    // a plain comparison (one instruction; a NaN never raises the majorant: the guard reports it)
+    p.vmax2 = lanes(|l| {
+        if v2[l] > p.vmax2[l] {
+            v2[l]
+        } else {
+            p.vmax2[l]
+        }
+    });
+    let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * s[k][l]));
+    if SPIN {
+        let s2 = lanes(|l| s[0][l] * s[0][l] + s[1][l] * s[1][l] + s[2][l] * s[2][l]);
+        let vs = lanes(|l| v[0][l] * s[0][l] + v[1][l] * s[1][l] + v[2][l] * s[2][l]);
+        add_lanes(&mut p.s2, s2);
+        add_lanes(&mut p.s4, lanes(|l| s2[l] * s2[l]));
+        add_lanes(&mut p.v2s2, lanes(|l| v2[l] * s2[l]));
+        add_lanes(&mut p.vs2, lanes(|l| vs[l] * vs[l]));
+    }
+    (v, s)
+}
+
+/// The opening pass of a step, one sweep of the block: the transform `v <- lambda (v - shift)`,
+/// `s <- lambda s`; the moments; the (half-)kick of standard deviation `kick.0` per component;
+/// and the majorant data for the collisions.
 pub fn prepare_block<const SPIN: bool>(
     b: &mut BlockView<'_>,
     lambda: f64,
@@ -472,89 +569,85 @@ pub fn prepare_block<const SPIN: bool>(
     } else {
         [&mut [][..], &mut [][..], &mut [][..]]
     };
-    // LANES particles at a time; a short last group is padded with particles at rest, whose
-    // terms are exact zeros (and which are neither stored nor kicked).
-    let mut group =
-        |v, s, m| prepare_group::<SPIN>(&mut acc, &mut p, v, s, m, lambda, shift, &mut kick);
-    let full = n - n % LANES;
-    for i0 in (0..full).step_by(LANES) {
-        let load = |a: &[f64]| -> Lanes { a[i0..i0 + LANES].try_into().unwrap() };
-        let v = [load(vv[0]), load(vv[1]), load(vv[2])];
-        let s = if SPIN {
-            [load(ss[0]), load(ss[1]), load(ss[2])]
-        } else {
-            [[0.0; LANES]; 3]
-        };
-        let (v, s) = group(v, s, LANES);
-        for k in 0..3 {
-            vv[k][i0..i0 + LANES].copy_from_slice(&v[k]);
-            if SPIN {
-                ss[k][i0..i0 + LANES].copy_from_slice(&s[k]);
+    let mut vmax2 = 0.0f64;
+    let mut c0 = 0;
+    while c0 < n {
+        let c1 = (c0 + CHUNK).min(n);
+        let mut part = Partial::default();
+        let full = c1 - (c1 - c0) % LANES;
+        let mut i0 = c0;
+        while i0 < full {
+            // SAFETY: `i0 + LANES <= full <= n`, the length of every slice here (spins: with SPIN).
+            let load = |a: &[f64]| -> Lanes {
+                unsafe {
+                    a.get_unchecked(i0..i0 + LANES)
+                        .try_into()
+                        .unwrap_unchecked()
+                }
+            };
+            let v = [load(vv[0]), load(vv[1]), load(vv[2])];
+            let s = if SPIN {
+                [load(ss[0]), load(ss[1]), load(ss[2])]
+            } else {
+                [[0.0; LANES]; 3]
+            };
+            let (v, s) = group::<SPIN>(&mut part, v, s, LANES, lambda, shift);
+            for k in 0..3 {
+                unsafe {
+                    vv[k]
+                        .get_unchecked_mut(i0..i0 + LANES)
+                        .copy_from_slice(&v[k]);
+                    if SPIN {
+                        ss[k]
+                            .get_unchecked_mut(i0..i0 + LANES)
+                            .copy_from_slice(&s[k]);
+                    }
+                }
+            }
+            i0 += LANES;
+        }
+        for i in full..c1 {
+            let pad = |a: &[f64]| -> Lanes { lanes(|l| if l == 0 { a[i] } else { 0.0 }) };
+            let v = [pad(vv[0]), pad(vv[1]), pad(vv[2])];
+            let s = if SPIN {
+                [pad(ss[0]), pad(ss[1]), pad(ss[2])]
+            } else {
+                [[0.0; LANES]; 3]
+            };
+            let (v, s) = group::<SPIN>(&mut part, v, s, 1, lambda, shift);
+            for k in 0..3 {
+                vv[k][i] = v[k][0];
+                if SPIN {
+                    ss[k][i] = s[k][0];
+                }
             }
         }
-    }
-    for i in full..n {
-        let pad = |a: &[f64]| -> Lanes { lanes(|l| if l == 0 { a[i] } else { 0.0 }) };
-        let v = [pad(vv[0]), pad(vv[1]), pad(vv[2])];
-        let s = if SPIN {
-            [pad(ss[0]), pad(ss[1]), pad(ss[2])]
-        } else {
-            [[0.0; LANES]; 3]
-        };
-        let (v, s) = group(v, s, 1);
-        for k in 0..3 {
-            vv[k][i] = v[k][0];
-            if SPIN {
-                ss[k][i] = s[k][0];
-            }
-        }
+        acc.add(&part, SPIN);
+        vmax2 = part.vmax2.iter().fold(vmax2, |a, &x| a.max(x));
+        c0 = c1;
     }
     p.moments = acc.moments(n);
-    p
-}
-
-/// One group of `LANES` particles of [`prepare_block`], of which the first `m` are real.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn prepare_group<const SPIN: bool>(
-    acc: &mut MomentAcc,
-    p: &mut Prepared,
-    v: [Lanes; 3],
-    s: [Lanes; 3],
-    m: usize,
-    lambda: f64,
-    shift: [f64; 3],
-    kick: &mut Option<(f64, &mut Rng)>,
-) -> ([Lanes; 3], [Lanes; 3]) {
-    let mut v: [Lanes; 3] = std::array::from_fn(|k| {
-        lanes(|l| {
-            if l < m {
-                lambda * (v[k][l] - shift[k])
-            } else {
-                0.0
-            }
-        })
-    });
-    let mut v2 = lanes(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l]);
-    acc.add_v(v, v2);
-    let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * s[k][l]));
-    if SPIN {
-        acc.add_s(v, v2, s);
-    }
     if let Some((sd, rng)) = kick.as_mut() {
-        for l in 0..m {
+        // the kick comes after the moments; the collisions start from the kicked state
+        let (mut s2, mut m2) = (0.0, 0.0f64);
+        for i in 0..n {
+            let mut w2 = 0.0;
             for k in 0..3 {
                 let z: f64 = rng.sample(StandardNormal);
                 let dv = *sd * z;
-                v[k][l] += dv;
+                vv[k][i] += dv;
                 p.kick[k] += dv;
+                w2 += vv[k][i] * vv[k][i];
             }
-            v2[l] = v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l];
+            s2 += w2;
+            m2 = m2.max(w2);
         }
+        p.start = BlockStart { s2, vmax2: m2 };
+    } else {
+        p.start = BlockStart {
+            s2: p.moments.v2.value(),
+            vmax2,
+        };
     }
-    for l in 0..m {
-        p.start.s2 += v2[l];
-        p.start.vmax2 = p.start.vmax2.max(v2[l]);
-    }
-    (v, s)
+    p
 }

@@ -171,7 +171,7 @@ fn views<'a>(gas: &'a mut Gas, lay: &Layout) -> Vec<BlockView<'a>> {
         }
         out
     }
-    let Gas { v, s, x, p, t } = gas;
+    let Gas { v, s, x, p } = gas;
     let it3 = |arr: &'a mut [Vec<f64>; 3]| {
         let [a, b, c] = arr;
         (
@@ -184,14 +184,12 @@ fn views<'a>(gas: &'a mut Gas, lay: &Layout) -> Vec<BlockView<'a>> {
     let (mut s0, mut s1, mut s2) = it3(s);
     let (mut x0, mut x1, mut x2) = it3(x);
     let (mut p0, mut p1, mut p2) = it3(p);
-    let mut tt = split(t, lay).into_iter();
     (0..lay.m)
         .map(|_| BlockView {
             v: [v0.next().unwrap(), v1.next().unwrap(), v2.next().unwrap()],
             s: [s0.next().unwrap(), s1.next().unwrap(), s2.next().unwrap()],
             x: [x0.next().unwrap(), x1.next().unwrap(), x2.next().unwrap()],
             p: [p0.next().unwrap(), p1.next().unwrap(), p2.next().unwrap()],
-            t: tt.next().unwrap(),
         })
         .collect()
 }
@@ -291,57 +289,111 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
 }
 
 /// The closing pass of the tracers, one sweep: advance every displacement to the end of the step
-/// (`t = dt`, with the velocities before the closing half-kick) and restart the per-particle
-/// clocks; sum `|x|^2`; and, when the step closes an MSD segment, its sums, with `p <- x` and
-/// `x <- 0`.
+/// (`x <- x + v dt` from the collisions' `x - v t`, with the velocities before the closing
+/// half-kick); sum `|x|^2`; and, when the step closes an MSD segment, its sums, with `p <- x`
+/// and `x <- 0`.
 fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport) {
+    let (x2, seg_q) = match (plan.segment_end, plan.with_prev) {
+        (false, _) => close::<false, false>(view, plan.dt),
+        (true, false) => close::<true, false>(view, plan.dt),
+        (true, true) => close::<true, true>(view, plan.dt),
+    };
+    rep.x2 += x2;
+    if plan.segment_end {
+        rep.seg_d2 += x2;
+        rep.seg_q += seg_q;
+    }
+}
+
+/// [`close_tracks`] for one kind of step (`SEG`: it closes a segment; `PREV`: after another
+/// one), two particles at a time side by side (independent sums, so they vectorise); returns
+/// `sum |d|^2` and `sum (|d|^2 + 2 d . p)`.
+fn close<const SEG: bool, const PREV: bool>(view: &mut BlockView<'_>, dt: f64) -> (f64, f64) {
     let n = view.len();
-    let BlockView { v, x, p, t, .. } = view;
+    let BlockView { v, x, p, .. } = view;
     let v: [&[f64]; 3] = [&v[0][..n], &v[1][..n], &v[2][..n]];
     let [x0, x1, x2] = x;
-    let x: [&mut [f64]; 3] = [&mut x0[..n], &mut x1[..n], &mut x2[..n]];
+    let mut x: [&mut [f64]; 3] = [&mut x0[..n], &mut x1[..n], &mut x2[..n]];
     let [p0, p1, p2] = p;
-    let p: [&mut [f64]; 3] = [&mut p0[..n], &mut p1[..n], &mut p2[..n]];
-    let t = &mut t[..n];
-    let (mut x2s, mut seg_d2, mut seg_q) = (0.0, 0.0, 0.0);
-    for i in 0..n {
-        let tau = plan.dt - t[i];
-        t[i] = 0.0;
-        let d = [
-            x[0][i] + v[0][i] * tau,
-            x[1][i] + v[1][i] * tau,
-            x[2][i] + v[2][i] * tau,
-        ];
-        let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        x2s += d2;
-        if plan.segment_end {
-            seg_d2 += d2;
-            if plan.with_prev {
-                let dp = d[0] * p[0][i] + d[1] * p[1][i] + d[2] * p[2][i];
-                seg_q += d2 + 2.0 * dp;
+    let mut p: [&mut [f64]; 3] = [&mut p0[..n], &mut p1[..n], &mut p2[..n]];
+    let mut acc = ([0.0; CLOSE_LANES], [0.0; CLOSE_LANES]);
+    let full = n - n % CLOSE_LANES;
+    for i in (0..full).step_by(CLOSE_LANES) {
+        // SAFETY: `i + CLOSE_LANES <= n`
+        unsafe { close_group::<SEG, PREV, CLOSE_LANES>(&v, &mut x, &mut p, i, dt, &mut acc) };
+    }
+    if full < n {
+        // SAFETY: `full + 1 = n` (one lane)
+        unsafe { close_group::<SEG, PREV, 1>(&v, &mut x, &mut p, full, dt, &mut acc) };
+    }
+    (acc.0.iter().sum(), acc.1.iter().sum())
+}
+
+const CLOSE_LANES: usize = 2;
+type CloseLanes = [f64; CLOSE_LANES];
+
+/// `M <= CLOSE_LANES` particles from `i` for [`close`]; lanes beyond `M` hold zeros, whose terms
+/// are exact zeros, and are not stored.
+///
+/// # Safety
+/// `i + M` must not exceed the length of any of the slices.
+#[inline(always)]
+unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
+    v: &[&[f64]; 3],
+    x: &mut [&mut [f64]; 3],
+    p: &mut [&mut [f64]; 3],
+    i: usize,
+    dt: f64,
+    (x2s, q): &mut (CloseLanes, CloseLanes),
+) {
+    let ld = |a: &[f64]| -> CloseLanes {
+        std::array::from_fn(|l| {
+            if l < M {
+                unsafe { *a.get_unchecked(i + l) }
+            } else {
+                0.0
             }
-            for k in 0..3 {
-                p[k][i] = d[k];
-                x[k][i] = 0.0;
-            }
-        } else {
-            for k in 0..3 {
-                x[k][i] = d[k];
+        })
+    };
+    let st = |a: &mut [f64], y: CloseLanes| {
+        for (l, &y) in y.iter().enumerate().take(M) {
+            unsafe { *a.get_unchecked_mut(i + l) = y };
+        }
+    };
+    let d: [CloseLanes; 3] = std::array::from_fn(|k| {
+        let (xk, vk) = (ld(x[k]), ld(v[k]));
+        std::array::from_fn(|l| xk[l] + vk[l] * dt)
+    });
+    let d2: CloseLanes =
+        std::array::from_fn(|l| d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]);
+    for l in 0..CLOSE_LANES {
+        x2s[l] += d2[l];
+    }
+    if SEG {
+        if PREV {
+            let pp = [ld(p[0]), ld(p[1]), ld(p[2])];
+            for l in 0..CLOSE_LANES {
+                let dp = d[0][l] * pp[0][l] + d[1][l] * pp[1][l] + d[2][l] * pp[2][l];
+                q[l] += d2[l] + 2.0 * dp;
             }
         }
+        for k in 0..3 {
+            st(p[k], d[k]);
+            st(x[k], [0.0; CLOSE_LANES]);
+        }
+    } else {
+        for k in 0..3 {
+            st(x[k], d[k]);
+        }
     }
-    rep.x2 += x2s;
-    rep.seg_d2 += seg_d2;
-    rep.seg_q += seg_q;
 }
 
 /// Fills block `b` of the new layout: chunk `j` comes from block `(b + offsets[j]) mod m` of the
 /// old one; the extra particle of a long block stays where it is.
 ///
 /// Memory traffic is what limits large gases here, so arrays whose content is known are not
-/// copied: the per-particle clocks `t` are 0 between steps in every array (the closing pass
-/// resets them; new arrays start at 0), and `x` is 0 after a step that closed an MSD segment
-/// (and, like `p`, is cleared anyway at the window start).
+/// copied: `x` is 0 after a step that closed an MSD segment (and, like `p`, is cleared anyway
+/// at the window start).
 fn gather(
     a: &Gas,
     lay: &Layout,
