@@ -10,17 +10,21 @@
 //! Rules, the same as the study's `systematic_bound` (tests/accuracy_policy.rs checks that they
 //! reproduce the study's own numbers):
 //! - the total bound is the root sum of squares of the knobs' bounds, the transient's diluted
-//!   by `30 / window` (its study used a window of 30 collisions per particle), and the worst
+//!   by `30 / window` (its study used a window of 30 collisions per particle; a shorter window
+//!   gets a factor above 1, where the study's own rule stops at 1), and the worst
 //!   over the studied points — the scene need not be one of them, so the worst case is the
 //!   honest statement;
-//! - a value that was not studied takes the bound of the nearest studied value on its looser
-//!   side (fewer particles, longer step, smaller blocks, shorter batches, shorter transient): the
-//!   biases grow monotonically with each knob in every table of the study;
+//! - a value that was not studied takes the larger bound of its two studied neighbours (the
+//!   tables are not monotone within their noise: at eps = 0.3, dtau 2 has a larger bound than
+//!   dtau 4), a value stricter than every studied one the bound of the strictest;
 //! - a value looser than everything studied, or a knob the study did not measure for the
 //!   observable, is not covered: the settings are then not certified;
 //! - a block size at which the whole gas is one block is the block reference;
 //! - bounds are relative to the study's references, so nothing below twice the smallest
-//!   reference standard error (the study's resolution) is certified.
+//!   reference standard error (the study's resolution) is certified;
+//! - batches shorter than 10 collisions per particle are never certified: their batch values
+//!   are correlated, so the error bar a target run stops at is too small (pitfall 7; the study
+//!   leaves them out of its recommendations for the same reason).
 
 use crate::scene::Mode;
 use std::sync::OnceLock;
@@ -38,11 +42,14 @@ const TRANSIENT_WINDOW: f64 = 30.0;
 
 fn dilution(knob: Knob, window: f64) -> f64 {
     if knob == Knob::Transient {
-        (TRANSIENT_WINDOW / window.max(1e-300)).min(1.0)
+        TRANSIENT_WINDOW / window.max(1e-300)
     } else {
         1.0
     }
 }
+
+/// Shortest batch (collisions per particle) a target run is certified with.
+pub const MIN_CERTIFIED_BATCH: f64 = 10.0;
 
 /// The settings that carry a systematic error.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -303,18 +310,26 @@ impl Study {
             return Some(0.0);
         }
         let v = k.get(knob);
-        // the strictest studied value that is no stricter than `v`
-        let r = rows
+        let order = |a: f64, b: f64| {
+            if knob.stricter_or_equal(a, b) {
+                std::cmp::Ordering::Less
+            } else {
+                std::cmp::Ordering::Greater
+            }
+        };
+        // the strictest studied value no stricter than `v`, and the loosest no looser
+        let looser = rows
             .iter()
             .filter(|r| knob.stricter_or_equal(v, r.value))
-            .min_by(|a, b| {
-                if knob.stricter_or_equal(a.value, b.value) {
-                    std::cmp::Ordering::Less
-                } else {
-                    std::cmp::Ordering::Greater
-                }
-            })?;
-        Some(scale(r))
+            .min_by(|a, b| order(a.value, b.value))?;
+        if looser.value == v {
+            return Some(scale(looser));
+        }
+        let stricter = rows
+            .iter()
+            .filter(|r| knob.stricter_or_equal(r.value, v))
+            .max_by(|a, b| order(a.value, b.value));
+        Some(stricter.map_or(scale(looser), |s| scale(s).max(scale(looser))))
     }
 
     /// The systematic bound of `observable` (relative) at one studied point: the root sum of
@@ -386,8 +401,9 @@ impl Study {
         if c.is_finite() { c } else { of("D_over_DE") }
     }
 
-    /// Collision rate of settings relative to the study's default (dtau 1, blocks of 4096,
-    /// the largest gas), from its timing table at the nearest timed values; 1 if not timed.
+    /// Collision rate of settings relative to the study's default (dtau 1, the largest gas),
+    /// from its timing table at the nearest timed gas size and step (block sizes change the
+    /// rate by a few per cent only, and are left out); 1 if not timed.
     fn speed(&self, k: &Knobs) -> f64 {
         let timed = |knob: &str| -> Vec<(f64, f64)> {
             self.timing
@@ -439,12 +455,20 @@ impl Study {
         };
         let options = |knob: Knob| -> Vec<f64> {
             let v = scene.get(knob);
+            let studied = self.values(mode, knob).into_iter();
+            let stricter = studied.filter(|&x| knob.stricter_or_equal(x, v) && x != v);
+            if knob == Knob::Batch {
+                // batches shorter than the certified minimum are left out, the scene's too
+                let ok = |x: &f64| *x >= MIN_CERTIFIED_BATCH;
+                let mut o: Vec<f64> = Some(v).into_iter().filter(ok).collect();
+                o.extend(stricter.filter(ok));
+                if o.is_empty() {
+                    o.push(v);
+                }
+                return o;
+            }
             let mut o = vec![v];
-            o.extend(
-                self.values(mode, knob)
-                    .into_iter()
-                    .filter(|&x| knob.stricter_or_equal(x, v) && x != v),
-            );
+            o.extend(stricter);
             o
         };
         let opts: Vec<Vec<f64>> = Knob::ALL.iter().map(|&kn| options(kn)).collect();
@@ -466,7 +490,7 @@ impl Study {
             }
             let window = window_for(&s);
             let b = self.bound(mode, observable, &s, window);
-            if b.uncovered.is_empty() && b.total < target {
+            if b.uncovered.is_empty() && b.total < target && s.batch >= MIN_CERTIFIED_BATCH {
                 let collisions = s.particles as f64 * k * (window + s.transient) / 2.0;
                 let cost = collisions / self.speed(&s);
                 if best.as_ref().is_none_or(|x| cost < x.0) {
@@ -490,13 +514,12 @@ impl Study {
                 let b = self.bound(mode, observable, &strictest, w);
                 let why = if !b.uncovered.is_empty() {
                     format!(
-                        "the accuracy study does not cover {} for {observable} (at {})",
+                        "the accuracy study does not cover {} for {observable}",
                         b.uncovered
                             .iter()
                             .map(|k| k.name())
                             .collect::<Vec<_>>()
-                            .join(", "),
-                        Study::points(mode, Knob::Particles).join(", ")
+                            .join(", ")
                     )
                 } else if below_resolution {
                     format!(

@@ -483,7 +483,10 @@ fn drive(
                 );
                 let covered = sys.uncovered.is_empty();
                 let plan_note = t.plan.as_ref().and_then(|p| p.reason.clone());
-                let certified = covered && sys.total < t.rel_stderr && plan_note.is_none();
+                let certified = covered
+                    && sys.total < t.rel_stderr
+                    && scene.batch >= crate::accuracy::MIN_CERTIFIED_BATCH
+                    && plan_note.is_none();
                 let systematic_note = plan_note.or_else(|| {
                     (!certified).then(|| {
                         if covered {
@@ -515,7 +518,8 @@ fn drive(
                     },
                     collisions,
                     wall_s: elapsed,
-                    systematic_bound: covered.then_some(sys.total),
+                    // no window yet: no bound (the transient's is unbounded)
+                    systematic_bound: covered.then_some(sys.total).filter(|x| x.is_finite()),
                     systematic_certified: certified,
                     systematic_source: crate::accuracy::SOURCE,
                     systematic_note,

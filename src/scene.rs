@@ -593,16 +593,20 @@ impl Scene {
                 batch,
                 transient: f64::INFINITY,
             };
-            let worst = ["paper", "hard"]
-                .iter()
-                .filter_map(|p| study.knob_bound(p, Knob::Batch, &k, "D_over_DE"))
-                .fold(None, |m: Option<f64>, b| Some(m.map_or(b, |m| m.max(b))));
-            warnings.push(match worst {
-                Some(b) => format!(
-                    "batch = {batch} collisions per particle is short for D/D_E: the accuracy study bounds its bias at {:.2} % (worst studied point); batches of 10 or more are certified",
-                    100.0 * b
+            let worst = |batch: f64| {
+                let k = Knobs { batch, ..k };
+                ["paper", "hard"]
+                    .iter()
+                    .filter_map(|p| study.knob_bound(p, Knob::Batch, &k, "D_over_DE"))
+                    .reduce(f64::max)
+            };
+            warnings.push(match (worst(batch), worst(10.0)) {
+                (Some(b), Some(b10)) => format!(
+                    "batch = {batch} collisions per particle is short for D/D_E: the accuracy study bounds its bias at {:.2} % (worst studied point), against {:.2} % for batches of 10; --target-stderr never certifies batches below 10",
+                    100.0 * b,
+                    100.0 * b10
                 ),
-                None => format!(
+                _ => format!(
                     "batch = {batch} collisions per particle is shorter than any the accuracy study measured: D/D_E may be biased; use batches of 10 or more"
                 ),
             });

@@ -2,7 +2,7 @@
 
 mod common;
 
-use dsmc::accuracy::{Knob, Knobs, Study};
+use dsmc::accuracy::{Knob, Knobs, MIN_CERTIFIED_BATCH, Study};
 use dsmc::scene::Mode;
 use std::path::Path;
 
@@ -132,6 +132,7 @@ fn plans_never_loosen_a_scene_and_certify_only_what_the_study_bounds() {
                     assert!(b.uncovered.is_empty() && b.total < target, "{what}");
                     assert!(s.resolution(obs).unwrap() <= target, "{what}");
                     assert!(p.reason.is_none(), "{what}");
+                    assert!(k.batch >= MIN_CERTIFIED_BATCH, "{what}");
                 } else {
                     assert!(p.reason.is_some(), "{what}");
                 }
@@ -171,4 +172,94 @@ fn short_batches_with_diffusion_warn_with_the_studys_bound() {
     assert!(warned(r#"{"batch": 5}"#));
     assert!(!warned(r#"{"batch": 10}"#));
     assert!(!warned(r#"{"batch": 5, "tracers": "none"}"#));
+}
+
+/// A value between two studied ones takes the larger of their bounds (the tables are not
+/// monotone within their noise); one looser than every studied value is not covered.
+#[test]
+fn unstudied_values_take_the_larger_bound_of_their_neighbours() {
+    let s = Study::embedded();
+    let base = Knobs {
+        particles: 100_000,
+        dtau: 0.25,
+        block: 100_000,
+        batch: 40.0,
+        transient: 100.0,
+    };
+    let kb = |point: &str, knob: Knob, k: Knobs| s.knob_bound(point, knob, &k, "D_over_DE");
+    for point in ["paper", "hard"] {
+        let dt = |x: f64| kb(point, Knob::Dtau, Knobs { dtau: x, ..base });
+        let n = |x: usize| {
+            kb(
+                point,
+                Knob::Particles,
+                Knobs {
+                    particles: x,
+                    ..base
+                },
+            )
+        };
+        let b = |x: f64| kb(point, Knob::Batch, Knobs { batch: x, ..base });
+        assert_eq!(
+            dt(3.0),
+            Some(dt(2.0).unwrap().max(dt(4.0).unwrap())),
+            "{point}"
+        );
+        assert_eq!(
+            dt(0.3),
+            Some(dt(0.25).unwrap().max(dt(0.5).unwrap())),
+            "{point}"
+        );
+        assert_eq!(
+            n(20_000),
+            Some(n(10_000).unwrap().max(n(100_000).unwrap())),
+            "{point}"
+        );
+        assert_eq!(
+            b(7.0),
+            Some(b(5.0).unwrap().max(b(10.0).unwrap())),
+            "{point}"
+        );
+        // beyond the studied range: looser is not covered, stricter is the reference
+        assert_eq!(dt(8.0), None, "{point}");
+        assert_eq!(n(50), None, "{point}");
+        assert_eq!(b(1.0), None, "{point}");
+        assert_eq!(n(1_000_000), n(100_000), "{point}");
+        assert_eq!(dt(0.1), dt(0.25), "{point}");
+    }
+}
+
+/// Batches shorter than 10 are correlated, so a target run would stop at too small an error
+/// bar: the plan raises them and never certifies them.
+#[test]
+fn short_batches_are_raised_and_never_certified() {
+    let s = Study::embedded();
+    for batch in [2.0, 5.0, 7.0] {
+        let scene = knobs(&format!(
+            r#"{{"particles": 20000, "batch": {batch}, "dtau": 1}}"#
+        ));
+        for obs in ["D_over_DE", "r", "a20", "a11"] {
+            for target in [5e-2, 1e-2, 3e-3] {
+                let p = s.plan(Mode::Hcs, obs, target, &scene, 2);
+                let what = format!("batch {batch} {obs} {target}: {p:?}");
+                assert!(p.knobs.batch >= MIN_CERTIFIED_BATCH, "{what}");
+                assert!(p.changes.iter().any(|c| c.starts_with("batch ")), "{what}");
+            }
+        }
+    }
+}
+
+/// The transient's bias measured in a window of 30 grows, not stays, in a shorter window.
+#[test]
+fn a_short_window_does_not_shrink_the_transients_bound() {
+    let s = Study::embedded();
+    let k = knobs(r#"{"transient": 0}"#);
+    let at = |w: f64| s.bound_at("paper", "r", &k, w).unwrap();
+    assert!(
+        at(10.0) > at(30.0) && at(30.0) > at(300.0),
+        "{} {} {}",
+        at(10.0),
+        at(30.0),
+        at(300.0)
+    );
 }
