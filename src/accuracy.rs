@@ -148,16 +148,35 @@ pub struct Study {
     timing: Vec<(String, f64)>,
 }
 
-fn columns(header: &str, names: &[&str]) -> Result<Vec<usize>, String> {
-    let h: Vec<&str> = header.split(',').collect();
-    names
-        .iter()
-        .map(|n| {
-            h.iter()
-                .position(|c| c == n)
-                .ok_or_else(|| format!("column {n} missing"))
+/// One of the study's CSV tables: its header and its non-empty records, split at commas (the
+/// study writes no quoted fields).
+struct Csv<'a> {
+    name: &'static str,
+    header: Vec<&'a str>,
+    records: Vec<Vec<&'a str>>,
+}
+
+impl<'a> Csv<'a> {
+    fn parse(name: &'static str, text: &'a str) -> Result<Csv<'a>, String> {
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header = lines.next().ok_or(format!("{name} is empty"))?;
+        Ok(Csv {
+            name,
+            header: header.split(',').collect(),
+            records: lines.map(|l| l.split(',').collect()).collect(),
         })
-        .collect()
+    }
+    fn column(&self, n: &str) -> Result<usize, String> {
+        self.header
+            .iter()
+            .position(|c| *c == n)
+            .ok_or_else(|| format!("{}: column {n} missing", self.name))
+    }
+    fn field(&self, rec: &[&'a str], col: usize) -> Result<&'a str, String> {
+        rec.get(col)
+            .copied()
+            .ok_or_else(|| format!("{}: short line {:?}", self.name, rec.join(",")))
+    }
 }
 
 fn num(s: &str) -> Result<f64, String> {
@@ -178,27 +197,26 @@ impl Study {
     }
 
     pub fn parse(systematic: &str, stat: &str, timing: &str) -> Result<Study, String> {
-        let mut lines = systematic.lines();
-        let c = columns(
-            lines.next().ok_or("systematic.csv is empty")?,
-            &[
-                "point",
-                "knob",
-                "value",
-                "observable",
-                "reference_mean",
-                "reference_stderr",
-                "bound",
-                "relative",
-            ],
-        )?;
+        let t = Csv::parse("systematic.csv", systematic)?;
+        let c = [
+            "point",
+            "knob",
+            "value",
+            "observable",
+            "reference_mean",
+            "reference_stderr",
+            "bound",
+            "relative",
+        ]
+        .map(|n| t.column(n));
+        let c: Vec<usize> = c.into_iter().collect::<Result<_, _>>()?;
         let mut rows = Vec::new();
-        for l in lines.filter(|l| !l.trim().is_empty()) {
-            let f: Vec<&str> = l.split(',').collect();
-            let get = |i: usize| f.get(c[i]).copied().ok_or(format!("short line {l:?}"));
+        for rec in &t.records {
+            let get = |i: usize| t.field(rec, c[i]);
             rows.push(Row {
                 point: get(0)?.to_string(),
-                knob: Knob::parse(get(1)?).ok_or(format!("unknown knob in {l:?}"))?,
+                knob: Knob::parse(get(1)?)
+                    .ok_or(format!("systematic.csv: unknown knob {:?}", get(1)?))?,
                 value: num(get(2)?)?,
                 observable: get(3)?.to_string(),
                 reference_mean: num(get(4)?)?,
@@ -207,31 +225,30 @@ impl Study {
                 relative: get(7)? == "true",
             });
         }
-        let mut lines = stat.lines();
-        let header = lines.next().ok_or("stat.csv is empty")?;
-        let c = columns(header, &["point", "window_collisions"])?;
-        let h: Vec<&str> = header.split(',').collect();
-        let observables: Vec<String> = h
-            .iter()
-            .filter_map(|x| x.strip_suffix("_stderr"))
-            .map(str::to_string)
-            .collect();
+        let t = Csv::parse("stat.csv", stat)?;
+        let (point, window) = (t.column("point")?, t.column("window_collisions")?);
+        let mut observables = Vec::new();
+        for o in t.header.iter().filter_map(|x| x.strip_suffix("_stderr")) {
+            let (m, se) = (
+                t.column(&format!("{o}_mean"))?,
+                t.column(&format!("{o}_stderr"))?,
+            );
+            observables.push((o.to_string(), m, se));
+        }
         // geometric mean of err * sqrt(C) over every run, as the study's own prefactor
         let mut acc: Vec<(String, String, f64, usize)> = Vec::new();
-        for l in lines.filter(|l| !l.trim().is_empty()) {
-            let f: Vec<&str> = l.split(',').collect();
-            let point = f.get(c[0]).ok_or("short line")?.to_string();
-            let wc = num(f.get(c[1]).ok_or("short line")?)?;
-            for o in &observables {
-                let cc = columns(header, &[&format!("{o}_mean"), &format!("{o}_stderr")])?;
-                let (m, se) = (num(f[cc[0]])?, num(f[cc[1]])?);
+        for rec in &t.records {
+            let p = t.field(rec, point)?;
+            let wc = num(t.field(rec, window)?)?;
+            for (o, m, se) in &observables {
+                let (m, se) = (num(t.field(rec, *m)?)?, num(t.field(rec, *se)?)?);
                 let x = (se / m.abs() * wc.sqrt()).ln();
-                match acc.iter_mut().find(|a| a.0 == point && &a.1 == o) {
+                match acc.iter_mut().find(|a| a.0 == p && &a.1 == o) {
                     Some(a) => {
                         a.2 += x;
                         a.3 += 1;
                     }
-                    None => acc.push((point.clone(), o.clone(), x, 1)),
+                    None => acc.push((p.to_string(), o.clone(), x, 1)),
                 }
             }
         }
@@ -239,21 +256,22 @@ impl Study {
             .into_iter()
             .map(|(p, o, s, n)| (p, o, (s / n as f64).exp()))
             .collect();
-        let mut lines = timing.lines();
-        let c = columns(
-            lines.next().ok_or("timing.csv is empty")?,
-            &["setting", "best_collisions_per_s"],
-        )?;
-        let mut timed = Vec::new();
-        for l in lines.filter(|l| !l.trim().is_empty()) {
-            let f: Vec<&str> = l.split(',').collect();
-            let get = |i: usize| f.get(c[i]).copied().ok_or(format!("short line {l:?}"));
-            timed.push((get(0)?.to_string(), num(get(1)?)?));
-        }
+        let t = Csv::parse("timing.csv", timing)?;
+        let (setting, best) = (t.column("setting")?, t.column("best_collisions_per_s")?);
+        let timing = t
+            .records
+            .iter()
+            .map(|rec| {
+                Ok((
+                    t.field(rec, setting)?.to_string(),
+                    num(t.field(rec, best)?)?,
+                ))
+            })
+            .collect::<Result<_, String>>()?;
         Ok(Study {
             rows,
             prefactors,
-            timing: timed,
+            timing,
         })
     }
 

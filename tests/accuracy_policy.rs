@@ -263,3 +263,19 @@ fn a_short_window_does_not_shrink_the_transients_bound() {
         at(300.0)
     );
 }
+
+#[test]
+fn a_malformed_study_table_is_an_error_naming_the_file_and_column() {
+    let e = Study::parse("point,knob\npaper,dtau\n", "", "").unwrap_err();
+    assert!(e.contains("systematic.csv") && e.contains("value"), "{e}");
+    let sys = study_file("systematic.csv");
+    let e = Study::parse(&sys, "", "").unwrap_err();
+    assert!(e.contains("stat.csv is empty"), "{e}");
+    let stat = study_file("stat.csv");
+    let e = Study::parse(&sys, &stat, "setting\nx\n").unwrap_err();
+    assert!(
+        e.contains("timing.csv") && e.contains("best_collisions_per_s"),
+        "{e}"
+    );
+    assert!(Study::parse(&sys, &stat, &study_file("timing.csv")).is_ok());
+}
