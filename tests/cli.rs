@@ -1,23 +1,14 @@
 //! The command line: exit codes, messages that name the flag or field, value and range, no
 //! result file on bad input, atomic output, and the result-file contract (check-result.py).
 
+mod common;
+
+use common::{run_in, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dsmc"))
-}
-
-fn run_in(dir: &Path, args: &[&str]) -> Output {
-    bin()
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("dsmc runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// Every bad input: exit 2, the message has each of `needles`, and `out.json` is not written.
@@ -146,19 +137,7 @@ fn a_run_writes_a_result_that_meets_the_contract() {
         vec!["r.json".to_string()],
         "only the result, no temporary file"
     );
-    let check = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/check-result.py");
-    if check.exists() {
-        let c = Command::new("python3")
-            .arg(&check)
-            .arg(dir.path().join("r.json"))
-            .output()
-            .unwrap();
-        assert!(
-            c.status.success(),
-            "check-result.py: {}",
-            String::from_utf8_lossy(&c.stdout)
-        );
-    }
+    common::assert_contract(&dir.path().join("r.json"));
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
     assert_eq!(v["params"]["eps"], -0.2);

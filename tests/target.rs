@@ -2,21 +2,9 @@
 
 mod common;
 
+use common::{run_in, stderr};
 use serde_json::Value;
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn run_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dsmc"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("dsmc runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 /// Runs to `r.json` in a fresh directory; returns the exit output and the result.
 fn run_result(args: &[&str]) -> (Output, Value) {
@@ -28,19 +16,7 @@ fn run_result(args: &[&str]) -> (Output, Value) {
     let text = std::fs::read(&path)
         .unwrap_or_else(|e| panic!("{args:?}: no result file ({e}); stderr: {}", stderr(&o)));
     // the contract holds for target runs too, reached or not
-    let check = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/check-result.py");
-    if check.exists() {
-        let c = Command::new("python3")
-            .arg(&check)
-            .arg(&path)
-            .output()
-            .unwrap();
-        assert!(
-            c.status.success(),
-            "check-result.py: {}",
-            String::from_utf8_lossy(&c.stdout)
-        );
-    }
+    common::assert_contract(&path);
     (o, serde_json::from_slice(&text).unwrap())
 }
 

@@ -6,6 +6,8 @@ use dsmc::observe::estimate::{Estimate, estimate};
 use dsmc::observe::{Batch, ReplicaRecord};
 use dsmc::scene::{Scene, SceneFile};
 use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output};
 
 pub fn scene(json: &str) -> Scene {
     let f = SceneFile::parse(json).expect("test scene parses");
@@ -63,4 +65,34 @@ pub fn assert_agree(what: &str, a: Estimate, b: Estimate, k: f64) {
         b.mean,
         dev / se
     );
+}
+
+/// Runs the `dsmc` binary in `dir`.
+pub fn run_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dsmc"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("dsmc runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The result file at `path` meets the contract (`check-result.py`, where the shared tools are).
+pub fn assert_contract(path: &Path) {
+    let check = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/tools/check-result.py");
+    if check.exists() {
+        let c = Command::new("python3")
+            .arg(&check)
+            .arg(path)
+            .output()
+            .unwrap();
+        assert!(
+            c.status.success(),
+            "check-result.py: {}",
+            String::from_utf8_lossy(&c.stdout)
+        );
+    }
 }
