@@ -496,6 +496,9 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
             eprintln!("dsmc: warning: {}", w.as_str().unwrap_or_default());
         }
     }
+    if !quiet {
+        eprintln!("dsmc: {}", dsmc::report::summary(&result));
+    }
     let complete = result["complete"].as_bool().unwrap_or(false);
     if let Err(e) = sink.write(&result) {
         eprintln!("dsmc: failed to write the result: {e}");

@@ -362,7 +362,55 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
             "steps": steps,
             "collisions_per_particle_per_step": per_particle_step,
             "bytes_per_particle": out.bytes_per_particle,
+            "stage_thread_s": stage_thread_s(recs),
         },
         "warnings": warnings,
     })
+}
+
+/// Thread time by stage, summed over replicas: the initial states, and for the DSMC the
+/// blocks' opening passes, collisions and closing passes (what a user tuning `dtau` or the
+/// block size needs: the passes cost per step, the collisions per collision).
+fn stage_thread_s(recs: &[ReplicaRecord]) -> Value {
+    let sum = |f: fn(&crate::observe::Timing) -> f64| recs.iter().map(|r| f(&r.timing)).sum::<f64>();
+    json!({
+        "init": sum(|t| t.init_s),
+        "open": sum(|t| t.open_s),
+        "collide": sum(|t| t.collide_s),
+        "close": sum(|t| t.close_s),
+    })
+}
+
+/// The closing summary line of a run (standard error): work, rates and where the time went.
+pub fn summary(result: &Value) -> String {
+    let p = &result["performance"];
+    let num = |k: &str| p[k].as_f64().unwrap_or(0.0);
+    let st = &p["stage_thread_s"];
+    let stage = |k: &str| st[k].as_f64().unwrap_or(0.0);
+    let total: f64 = ["open", "collide", "close"].iter().map(|k| stage(k)).sum();
+    let mut line = format!(
+        "{:.3e} collisions in {:.2} s ({:.3e}/s on {} threads)",
+        num("collisions"),
+        num("wall_s"),
+        num("collisions_per_s"),
+        num("threads")
+    );
+    if num("steps") > 0.0 {
+        line += &format!(
+            "; {:.2} collisions per particle per step, acceptance {:.3}, {} majorant violations",
+            num("collisions_per_particle_per_step"),
+            num("acceptance"),
+            num("majorant_violations")
+        );
+    }
+    if total > 0.0 {
+        line += &format!(
+            "; block thread time: open {:.0} %, collide {:.0} %, close {:.0} % ({:.1} ns per collision)",
+            100.0 * stage("open") / total,
+            100.0 * stage("collide") / total,
+            100.0 * stage("close") / total,
+            1e9 * total / num("collisions").max(1.0)
+        );
+    }
+    line
 }

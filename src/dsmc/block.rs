@@ -87,82 +87,37 @@ const ACC_BITS: u32 = 22;
 const PACKED_MAX: usize = 1 << 16;
 
 /// A uniform unordered pair of distinct indices below `g` and `ACC_BITS` uniform bits, all
-/// independent (disjoint bit fields of uniform words). `PACKED` iff `g <= PACKED_MAX`.
+/// independent (disjoint bit fields of uniform words). `PACKED` needs `g <= PACKED_MAX`.
 #[inline(always)]
 fn candidate<const PACKED: bool>(rng: &mut Rng, g: usize) -> (usize, usize, u64) {
     let r = rng.next_u64();
     let (i, mut j, acc);
+    let (n1, n2) = (g as u64, g as u64 - 1);
     if PACKED {
         const F: u64 = (1 << 21) - 1;
-        i = below::<21>(r >> 43, g as u64, rng);
-        j = below::<21>((r >> ACC_BITS) & F, g as u64 - 1, rng);
+        let (fi, fj) = (r >> 43, (r >> ACC_BITS) & F);
+        let (mi, mj) = (fi * n1, fj * n2);
+        // one branch for both fields: only a remainder below `n` can need Lemire's rejection
+        if ((mi & F) < n1) | ((mj & F) < n2) {
+            i = below::<21>(fi, n1, rng);
+            j = below::<21>(fj, n2, rng);
+        } else {
+            i = (mi >> 21) as usize;
+            j = (mj >> 21) as usize;
+        }
         acc = r & ((1 << ACC_BITS) - 1);
     } else {
-        i = below::<32>(r >> 32, g as u64, rng);
-        j = below::<32>(r & 0xFFFF_FFFF, g as u64 - 1, rng);
+        i = below::<32>(r >> 32, n1, rng);
+        j = below::<32>(r & 0xFFFF_FFFF, n2, rng);
         acc = rng.next_u64() >> (64 - ACC_BITS);
     }
     j += (j >= i) as usize;
     (i, j, acc)
 }
 
-/// `Gamma(k, 1)` for an integer `k >= 1`: the sum of `k` standard exponentials, by the exact
-/// rejection method of Marsaglia & Tsang (2000) — about one normal and one uniform whatever `k`.
-#[inline]
-fn gamma_int(k: u32, rng: &mut Rng) -> f64 {
-    let d = k as f64 - 1.0 / 3.0;
-    let c = 1.0 / (9.0 * d).sqrt();
-    loop {
-        let x: f64 = rng.sample(StandardNormal);
-        let v = 1.0 + c * x;
-        if v <= 0.0 {
-            continue;
-        }
-        let v = v * v * v;
-        let u = uniform(rng);
-        let x2 = x * x;
-        // the squeeze accepts almost always; the logarithmic test is the exact one
-        if u < 1.0 - 0.0331 * x2 * x2 || u.ln() < 0.5 * x2 + d * (1.0 - v + v.ln()) {
-            return d * v;
-        }
-    }
-}
-
-/// Binomial(`k`, `p`) for small `k`, by counting uniforms.
-fn binomial_small(k: u32, p: f64, rng: &mut Rng) -> u64 {
-    (0..k).map(|_| (uniform(rng) < p) as u64).sum()
-}
-
-/// Rejected candidates after which the clock is advanced even without a collision, so that a
-/// block whose pairs are never accepted (all at rest relative to each other) still ends its step.
-const CLOCK_CHUNK: u32 = 64;
-
-/// Moves the clock over a run of `k` candidates (a Gamma(k) / rate waiting time) and counts
-/// them; true when the run's last candidate lies beyond `dt`, i.e. the step has ended. The
-/// `k - 1` earlier candidates are then uniform on (t, t_last), so those before `dt` are counted
-/// by a binomial draw.
-#[inline(always)]
-fn advance_clock(
-    t: &mut f64,
-    k: &mut u32,
-    rate: f64,
-    dt: f64,
-    candidates: &mut u64,
-    rng: &mut Rng,
-) -> bool {
-    let tn = *t + gamma_int(*k, rng) / rate;
-    if tn >= dt {
-        *candidates += binomial_small(*k - 1, (dt - *t) / (tn - *t), rng);
-        return true;
-    }
-    *t = tn;
-    *candidates += *k as u64;
-    *k = 0;
-    false
-}
-
 /// Runs the collisions of one block over internal time `dt`. `checkpoints + 1` values of the
 /// block's `sum v^2` are recorded at equally spaced times (for the rescaled-time clock).
+#[inline(always)]
 pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     mat: &Material,
     b: &mut BlockView<'_>,
@@ -171,39 +126,28 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     checkpoints: usize,
     rng: &mut Rng,
 ) -> CollisionStats {
-    let g = b.len();
-    assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
-    assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
-    assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g)));
-    let mut st = CollisionStats {
-        s2_at: Vec::with_capacity(checkpoints + 1),
-        ..Default::default()
-    };
-    if g < 2 {
+    let packed = b.len() <= PACKED_MAX;
+    let mut st = CollisionStats::default();
+    let Some(mut lane) = Lane::new::<SPIN, TRACK>(mat, b, start, dt, checkpoints, rng, &mut st)
+    else {
         st.s2_at.resize(checkpoints + 1, start.s2);
         return st;
+    };
+    // SAFETY: `Lane::new` checked the view; it stays borrowed (through `lane`) until `finish`.
+    unsafe {
+        if packed {
+            while lane.next::<SPIN, TRACK, true>() {}
+        } else {
+            while lane.next::<SPIN, TRACK, false>() {}
+        }
     }
-    // SAFETY (of every access through these pointers in `run`): they come from distinct `&mut`
-    // slices borrowed for the whole call, every index used is below `g`, and with SPIN (TRACK)
-    // every spin (tracking) slice has length `g` (asserted above); the slices themselves are
-    // not touched while the pointers are in use.
-    let ptrs = Ptrs {
-        v: b.v.each_mut().map(|a| a.as_mut_ptr()),
-        s: b.s.each_mut().map(|a| a.as_mut_ptr()),
-        x: b.x.each_mut().map(|a| a.as_mut_ptr()),
-        p: b.p.each_mut().map(|a| a.as_mut_ptr()),
-    };
-    let s2 = if g <= PACKED_MAX {
-        unsafe { run::<SPIN, TRACK, true>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st) }
-    } else {
-        unsafe { run::<SPIN, TRACK, false>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st) }
-    };
-    st.s2_at.resize(checkpoints + 1, s2);
+    lane.finish();
     st
 }
 
 /// Base pointers of a block's arrays, held in locals so that the collision loop does not reload
 /// them from the [`BlockView`].
+#[derive(Clone, Copy)]
 struct Ptrs {
     v: [*mut f64; 3],
     s: [*mut f64; 3],
@@ -211,117 +155,194 @@ struct Ptrs {
     p: [*mut f64; 3],
 }
 
-/// The collision loop of [`collide_block`] (`PACKED`: candidates from one word); returns the
-/// final `sum v^2`.
+/// One block's collision loop, between two of its accepted collisions: the majorant, the
+/// candidate clock, the checkpoints and the counters.
 ///
-/// # Safety
-/// Every pointer of `ptrs` must be valid for reads and writes of `g` elements (the spin ones
-/// with SPIN, the tracking ones with TRACK), the arrays must not overlap, and nothing else may
-/// access them during the call.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-unsafe fn run<const SPIN: bool, const TRACK: bool, const PACKED: bool>(
-    mat: &Material,
-    ptrs: &Ptrs,
+/// The clock: candidate `k >= 1` after the anchor comes at `t_a + k h`, with `h = 1/rate` the
+/// mean spacing of the candidates' Poisson process (rate `G g_max / 2`); the first anchor is at
+/// `(u - 1) h` with `u` uniform, so the expected number of candidates in the step is exactly
+/// `rate dt`; a raised majorant re-anchors at the collision that raised it. See the module
+/// documentation for why the spacing may be its mean.
+struct Lane<'a> {
+    mat: &'a Material,
+    p: Ptrs,
     g: usize,
-    start: BlockStart,
+    rng: &'a mut Rng,
+    st: &'a mut CollisionStats,
     dt: f64,
     checkpoints: usize,
-    rng: &mut Rng,
-    st: &mut CollisionStats,
-) -> f64 {
-    let Ptrs { v, s, x, p } = *ptrs;
-    // SAFETY: the caller's contract; `i < g` wherever these are called.
-    let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
-    let sto = |a: [*mut f64; 3], i: usize, w: [f64; 3]| unsafe {
-        *a[0].add(i) = w[0];
-        *a[1].add(i) = w[1];
-        *a[2].add(i) = w[2];
-    };
-    let mut s2 = start.s2;
-    // |v_i - v_j| <= |v_i| + |v_j| <= 2 max |v|: a majorant of every candidate (the mean
-    // velocity is removed every step, so centring on 0 costs nothing in acceptance).
-    let mut vmax2 = start.vmax2;
-    let mut gmax = 2.0 * vmax2.sqrt() + 1e-300;
-    let mut gmax2 = gmax * gmax;
-    let mut rate = 0.5 * g as f64 * gmax;
-    // the acceptance field `acc` stands for U = (acc + V) / 2^ACC_BITS, V uniform in [0, 1)
-    let mut unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
-    let h = dt / checkpoints as f64;
-    // the next checkpoint, and its time (infinite once all are recorded)
-    let ck_time = |n: usize| {
-        if n <= checkpoints {
-            n as f64 * h
-        } else {
-            f64::INFINITY
+    /// checkpoint spacing, and the next checkpoint (its index and time; infinite when all done)
+    h_ck: f64,
+    next_ck: usize,
+    t_ck: f64,
+    s2: f64,
+    vmax2: f64,
+    gmax2: f64,
+    /// `gmax / 2^ACC_BITS`: the acceptance field `acc` stands for `U gmax` in `[acc, acc + 1) unit`
+    unit: f64,
+    h: f64,
+    t_a: f64,
+    k: u64,
+    k_end: u64,
+    cands: u64,
+    colls: u64,
+    viols: u64,
+}
+
+/// The last candidate index `k` with `t_a + k h < dt` (0: none).
+#[inline(always)]
+fn last_candidate(t_a: f64, h: f64, dt: f64) -> u64 {
+    // `as` saturates: NaN (a non-finite state, reported by the caller's guard) gives 0
+    ((dt - t_a) / h).ceil().max(1.0) as u64 - 1
+}
+
+impl<'a> Lane<'a> {
+    /// The loop's state at the start of the step; `None` for a block of fewer than 2 particles.
+    fn new<const SPIN: bool, const TRACK: bool>(
+        mat: &'a Material,
+        b: &'a mut BlockView<'_>,
+        start: BlockStart,
+        dt: f64,
+        checkpoints: usize,
+        rng: &'a mut Rng,
+        st: &'a mut CollisionStats,
+    ) -> Option<Lane<'a>> {
+        let g = b.len();
+        assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
+        assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
+        assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g)));
+        if g < 2 {
+            return None;
         }
-    };
-    let mut next_ck = 0usize;
-    let mut t_ck = ck_time(0);
-    let mut t = 0.0;
-    // Candidates form a Poisson process of rate `rate`, and the state, so the rate, changes only
-    // at accepted ones. Candidate times are independent of their pairs and acceptance draws, so
-    // the clock need not be drawn per candidate: the time from one event to the next accepted
-    // candidate, `k` candidates later, is a sum of `k` exponentials, Gamma(k) / rate, drawn at
-    // acceptance. If it lands beyond `dt`, the step ended before that candidate, after only
-    // rejected ones (no state change): the candidate is dropped and the step is over. Long runs
-    // of rejections advance the clock every CLOCK_CHUNK candidates (Gamma sums add up).
-    let mut k = 0u32;
-    let (mut cands, mut colls, mut viols) = (0u64, 0u64, 0u64);
-    'step: loop {
-        // the candidates up to the next accepted one (the inner loop, run ~4 times per collision)
-        let (i, j, gg) = loop {
-            let (i, j, acc) = candidate::<PACKED>(rng, g);
-            k += 1;
-            let (v1, v2) = (ld(v, i), ld(v, j));
-            let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
-            let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
-            // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper
-            // end an acceptance; in between (rarely) the remaining bits V are drawn: the test
-            // stays exact.
-            let lo = acc as f64 * unit;
-            let accepted = if lo * lo >= gg {
-                false
-            } else {
-                let hi = lo + unit;
-                hi * hi <= gg || {
-                    let u = lo + uniform(rng) * unit;
-                    u * u < gg
+        st.s2_at = Vec::with_capacity(checkpoints + 1);
+        // SAFETY (of every access through these pointers in `next`): they come from distinct
+        // `&mut` slices borrowed for the lane's lifetime, every index used is below `g`, and
+        // with SPIN (TRACK) every spin (tracking) slice has length `g` (asserted above).
+        let p = Ptrs {
+            v: b.v.each_mut().map(|a| a.as_mut_ptr()),
+            s: b.s.each_mut().map(|a| a.as_mut_ptr()),
+            x: b.x.each_mut().map(|a| a.as_mut_ptr()),
+            p: b.p.each_mut().map(|a| a.as_mut_ptr()),
+        };
+        let phase = uniform(rng);
+        let mut lane = Lane {
+            mat,
+            p,
+            g,
+            rng,
+            st,
+            dt,
+            checkpoints,
+            h_ck: dt / checkpoints as f64,
+            next_ck: 0,
+            t_ck: 0.0,
+            s2: start.s2,
+            vmax2: start.vmax2,
+            gmax2: 0.0,
+            unit: 0.0,
+            h: 0.0,
+            t_a: 0.0,
+            k: 0,
+            k_end: 0,
+            cands: 0,
+            colls: 0,
+            viols: 0,
+        };
+        lane.set_majorant();
+        lane.t_a = (phase - 1.0) * lane.h;
+        lane.k_end = last_candidate(lane.t_a, lane.h, dt);
+        Some(lane)
+    }
+
+    /// `|v_i - v_j| <= |v_i| + |v_j| <= 2 max |v|`: a majorant of every candidate (the mean
+    /// velocity is removed every step, so centring on 0 costs nothing in acceptance).
+    #[inline(always)]
+    fn set_majorant(&mut self) {
+        let gmax = 2.0 * self.vmax2.sqrt() + 1e-300;
+        self.gmax2 = gmax * gmax;
+        self.unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
+        self.h = 2.0 / (self.g as f64 * gmax);
+    }
+
+    /// Runs candidates up to the next accepted one and performs that collision (true), or
+    /// reaches the end of the step (false, and false again on every later call).
+    ///
+    /// # Safety
+    /// `PACKED` only if `g <= PACKED_MAX`; the view the lane was built from must not be
+    /// accessed otherwise while the lane is in use.
+    #[inline(always)]
+    unsafe fn next<const SPIN: bool, const TRACK: bool, const PACKED: bool>(&mut self) -> bool {
+        let Ptrs { v, s, x, p } = self.p;
+        // SAFETY: `Lane::new`'s checks; `i < g` wherever these are called.
+        let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
+        let sto = |a: [*mut f64; 3], i: usize, w: [f64; 3]| unsafe {
+            *a[0].add(i) = w[0];
+            *a[1].add(i) = w[1];
+            *a[2].add(i) = w[2];
+        };
+        let g = self.g;
+        let (i, j, gg) = {
+            let (mut k, k_end, unit) = (self.k, self.k_end, self.unit);
+            let rng = &mut *self.rng;
+            let found = loop {
+                if k == k_end {
+                    break None;
+                }
+                k += 1;
+                let (i, j, acc) = candidate::<PACKED>(rng, g);
+                let (v1, v2) = (ld(v, i), ld(v, j));
+                let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
+                let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
+                // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its
+                // upper end an acceptance; in between (rarely) the remaining bits of U are
+                // drawn: the test stays exact.
+                let lo = acc as f64 * unit;
+                let accepted = if lo * lo >= gg {
+                    false
+                } else {
+                    let hi = lo + unit;
+                    hi * hi <= gg || {
+                        let u = lo + uniform(rng) * unit;
+                        u * u < gg
+                    }
+                };
+                if accepted {
+                    break Some((i, j, gg));
                 }
             };
-            if accepted {
-                break (i, j, gg);
-            }
-            if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
-                break 'step;
+            self.k = k;
+            match found {
+                Some(c) => c,
+                None => return false,
             }
         };
-        if advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
-            break;
-        }
+        let t = self.t_a + self.k as f64 * self.h;
         // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
-        viols += (gg > gmax2) as u64;
-        while t_ck <= t {
-            st.s2_at.push(s2);
-            next_ck += 1;
-            t_ck = ck_time(next_ck);
+        self.viols += (gg > self.gmax2) as u64;
+        while self.t_ck <= t {
+            self.st.s2_at.push(self.s2);
+            self.next_ck += 1;
+            self.t_ck = if self.next_ck <= self.checkpoints {
+                self.next_ck as f64 * self.h_ck
+            } else {
+                f64::INFINITY
+            };
         }
-        colls += 1;
+        self.colls += 1;
         // Reload the pair (from L1) rather than keep it live through the candidate loop, where
         // holding six velocities spills registers on every (mostly rejected) candidate.
         let (v1, v2) = (ld(v, std::hint::black_box(i)), ld(v, j));
         let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
-        let gabs = gg.sqrt();
-        let e = sample_contact_direction(rng, v12, gabs);
+        let e = sample_contact_direction(self.rng, v12, gg.sqrt());
         let (mut a, mut c) = (v1, v2);
         // particles i and j swap slots as they collide: i moves to slot j and vice versa
         if SPIN {
             let (mut s1, mut s2v) = (ld(s, i), ld(s, j));
-            collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
+            collide_rough(self.mat, e, &mut a, &mut c, &mut s1, &mut s2v);
             sto(s, j, s1);
             sto(s, i, s2v);
         } else {
-            collide_smooth(mat, e, &mut a, &mut c);
+            collide_smooth(self.mat, e, &mut a, &mut c);
         }
         if TRACK {
             // `x - v t` is continuous at the collision: `x' = x + (v - v') t`, where the change
@@ -345,20 +366,29 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const PACKED: bool>(
         // |a|^2 + |c|^2 = (|a + c|^2 + |a - c|^2) / 2 and a + c = v1 + v2 (momentum; up to
         // rounding), so the pair's v^2 changes by (|a - c|^2 - |v1 - v2|^2) / 2
         let ac = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
-        s2 += 0.5 * ((ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2]) - gg);
+        self.s2 += 0.5 * ((ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2]) - gg);
         let m2 = a2.max(c2);
-        if m2 > vmax2 {
-            vmax2 = m2;
-            gmax = 2.0 * vmax2.sqrt();
-            gmax2 = gmax * gmax;
-            rate = 0.5 * g as f64 * gmax;
-            unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
+        if m2 > self.vmax2 {
+            // a faster particle raises the majorant (so it is never exceeded) and the rate:
+            // the candidates from here on come at the new spacing
+            self.vmax2 = m2;
+            self.set_majorant();
+            self.cands += self.k;
+            self.k = 0;
+            self.t_a = t;
+            self.k_end = last_candidate(t, self.h, self.dt);
         }
+        true
     }
-    st.candidates += cands;
-    st.collisions += colls;
-    st.violations += viols;
-    s2
+
+    /// Adds the step's counts to the stats and fills the remaining checkpoints.
+    fn finish(self) {
+        let st = self.st;
+        st.candidates += self.cands + self.k;
+        st.collisions += self.colls;
+        st.violations += self.viols;
+        st.s2_at.resize(self.checkpoints + 1, self.s2);
+    }
 }
 
 /// The block's `sum v^2` and `max v^2` when its collisions start.
@@ -551,6 +581,7 @@ fn group<const SPIN: bool>(
 /// The opening pass of a step, one sweep of the block: the transform `v <- lambda (v - shift)`,
 /// `s <- lambda s`; the moments; the (half-)kick of standard deviation `kick.0` per component;
 /// and the majorant data for the collisions.
+#[inline(always)]
 pub fn prepare_block<const SPIN: bool>(
     b: &mut BlockView<'_>,
     lambda: f64,

@@ -5,7 +5,7 @@
 //! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
 //! displacement of PHYSICS.md is `X~ = X 2 sqrt(2/pi)` (because `v_T tau_c` is constant).
 
-use super::block::{BlockView, CollisionStats, collide_block, prepare_block};
+use super::block::{BlockStart, BlockView, CollisionStats, collide_block, prepare_block};
 use crate::gas::Gas;
 use crate::model::Material;
 use crate::observe::{
@@ -224,8 +224,11 @@ struct BlockReport {
     x2: f64,
     seg_d2: f64,
     seg_q: f64,
+    /// Thread time of the opening pass, the collisions and the closing pass.
+    stage_s: [f64; 3],
 }
 
+#[inline(always)]
 fn kick(v: &mut [&mut [f64]; 3], sd: f64, rng: &mut Rng, acc: &mut [f64; 3]) {
     for k in 0..3 {
         for x in v[k].iter_mut() {
@@ -237,16 +240,25 @@ fn kick(v: &mut [&mut [f64]; 3], sd: f64, rng: &mut Rng, acc: &mut [f64; 3]) {
     }
 }
 
-/// One block's whole step: gather (when there are several blocks), transform, measure,
-/// half-kick, collide, flush displacements, half-kick, close the MSD segment.
-fn block_step<const SPIN: bool, const TRACK: bool>(
+/// A block between its opening pass and its collisions: the report so far, the majorant data
+/// and the noise stream (thermostat) for the closing half-kick.
+struct Opened {
+    rep: BlockReport,
+    start: BlockStart,
+    noise: Option<Rng>,
+}
+
+/// One block's opening: gather (when there are several blocks), restart the tracks, transform,
+/// measure, half-kick.
+#[inline(always)]
+fn open_block<const SPIN: bool, const TRACK: bool>(
     cfg: &DsmcConfig,
     replica: u64,
     b: usize,
     view: &mut BlockView<'_>,
     src: Option<(&Gas, &Layout, &[usize])>,
     plan: &StepPlan,
-) -> BlockReport {
+) -> Opened {
     if let Some((a, lay, offsets)) = src {
         gather(a, lay, offsets, b, view, plan);
     }
@@ -270,28 +282,131 @@ fn block_step<const SPIN: bool, const TRACK: bool>(
     );
     rep.moments = prep.moments;
     rep.kick = prep.kick;
-    let mut rng = stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64);
-    rep.coll = collide_block::<SPIN, TRACK>(
-        &cfg.material,
-        view,
-        prep.start,
-        plan.dt,
-        CHECKPOINTS,
-        &mut rng,
-    );
+    Opened {
+        rep,
+        start: prep.start,
+        noise,
+    }
+}
+
+/// One block's closing after its collisions: flush the displacements, half-kick, close the
+/// MSD segment.
+#[inline(always)]
+fn close_block<const TRACK: bool>(
+    view: &mut BlockView<'_>,
+    plan: &StepPlan,
+    mut o: Opened,
+    coll: CollisionStats,
+) -> BlockReport {
+    o.rep.coll = coll;
     if TRACK {
-        close_tracks(view, plan, &mut rep);
+        close_tracks(view, plan, &mut o.rep);
     }
-    if let Some(rng) = noise.as_mut() {
-        kick(&mut view.v, plan.kick_sd, rng, &mut rep.kick);
+    if let Some(rng) = o.noise.as_mut() {
+        kick(&mut view.v, plan.kick_sd, rng, &mut o.rep.kick);
     }
+    o.rep
+}
+
+fn collision_stream(cfg: &DsmcConfig, replica: u64, plan: &StepPlan, b: usize) -> Rng {
+    stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64)
+}
+
+/// One block's whole step: open, collide, close.
+///
+/// Compiled twice on x86-64: for the baseline instruction set and with AVX2 and BMI2
+/// (three-operand vector instructions, flag-free shifts: about a tenth fewer instructions),
+/// chosen at run time by [`wide_instructions`]. Both builds run the same IEEE operations in the
+/// same order (Rust never contracts `a * b + c` into an FMA, and FMA is not enabled), so they
+/// give the same bytes (tests/isa.rs).
+fn block_step<const SPIN: bool, const TRACK: bool>(
+    cfg: &DsmcConfig,
+    replica: u64,
+    b: usize,
+    view: &mut BlockView<'_>,
+    src: Option<(&Gas, &Layout, &[usize])>,
+    plan: &StepPlan,
+) -> BlockReport {
+    #[cfg(target_arch = "x86_64")]
+    if wide_instructions() {
+        // SAFETY: the CPU has every feature the wide build is compiled for (checked at run time)
+        return unsafe { block_step_wide::<SPIN, TRACK>(cfg, replica, b, view, src, plan) };
+    }
+    block_step_body::<SPIN, TRACK>(cfg, replica, b, view, src, plan)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
+fn block_step_wide<const SPIN: bool, const TRACK: bool>(
+    cfg: &DsmcConfig,
+    replica: u64,
+    b: usize,
+    view: &mut BlockView<'_>,
+    src: Option<(&Gas, &Layout, &[usize])>,
+    plan: &StepPlan,
+) -> BlockReport {
+    block_step_body::<SPIN, TRACK>(cfg, replica, b, view, src, plan)
+}
+
+#[inline(always)]
+fn block_step_body<const SPIN: bool, const TRACK: bool>(
+    cfg: &DsmcConfig,
+    replica: u64,
+    b: usize,
+    view: &mut BlockView<'_>,
+    src: Option<(&Gas, &Layout, &[usize])>,
+    plan: &StepPlan,
+) -> BlockReport {
+    let t0 = std::time::Instant::now();
+    let o = open_block::<SPIN, TRACK>(cfg, replica, b, view, src, plan);
+    let t1 = std::time::Instant::now();
+    let mut rng = collision_stream(cfg, replica, plan, b);
+    let coll =
+        collide_block::<SPIN, TRACK>(&cfg.material, view, o.start, plan.dt, CHECKPOINTS, &mut rng);
+    let t2 = std::time::Instant::now();
+    let mut rep = close_block::<TRACK>(view, plan, o, coll);
+    let t3 = std::time::Instant::now();
+    rep.stage_s = [t1 - t0, t2 - t1, t3 - t2].map(|d| d.as_secs_f64());
     rep
+}
+
+/// 0: not yet decided; 1: baseline; 2: AVX2 + BMI2.
+static ISA: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// Whether the block steps run the AVX2 + BMI2 build (decided once from the CPU, unless
+/// [`set_wide_instructions`] said otherwise).
+pub fn wide_instructions() -> bool {
+    match ISA.load(Ordering::Relaxed) {
+        1 => false,
+        2 => true,
+        _ => {
+            #[cfg(target_arch = "x86_64")]
+            let wide = std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("bmi1")
+                && std::arch::is_x86_feature_detected!("bmi2")
+                && std::arch::is_x86_feature_detected!("lzcnt")
+                && std::arch::is_x86_feature_detected!("popcnt");
+            #[cfg(not(target_arch = "x86_64"))]
+            let wide = false;
+            ISA.store(1 + wide as u8, Ordering::Relaxed);
+            wide
+        }
+    }
+}
+
+/// Forces the baseline build (`false`) or, where the CPU has it, the AVX2 + BMI2 one (`true`):
+/// for the test that both give the same bytes, and for benchmarks comparing them.
+pub fn set_wide_instructions(on: bool) {
+    ISA.store(0, Ordering::Relaxed);
+    let wide = on && wide_instructions();
+    ISA.store(1 + wide as u8, Ordering::Relaxed);
 }
 
 /// The closing pass of the tracers, one sweep: advance every displacement to the end of the step
 /// (`x <- x + v dt` from the collisions' `x - v t`, with the velocities before the closing
 /// half-kick); sum `|x|^2`; and, when the step closes an MSD segment, its sums, with `p <- x`
 /// and `x <- 0`.
+#[inline(always)]
 fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport) {
     let (x2, seg_q) = match (plan.segment_end, plan.with_prev) {
         (false, _) => close::<false, false>(view, plan.dt),
@@ -308,6 +423,7 @@ fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport
 /// [`close_tracks`] for one kind of step (`SEG`: it closes a segment; `PREV`: after another
 /// one), two particles at a time side by side (independent sums, so they vectorise); returns
 /// `sum |d|^2` and `sum (|d|^2 + 2 d . p)`.
+#[inline(always)]
 fn close<const SEG: bool, const PREV: bool>(view: &mut BlockView<'_>, dt: f64) -> (f64, f64) {
     let n = view.len();
     let BlockView { v, x, p, .. } = view;
@@ -394,6 +510,7 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
 /// Memory traffic is what limits large gases here, so arrays whose content is known are not
 /// copied: `x` is 0 after a step that closed an MSD segment (and, like `p`, is cleared anyway
 /// at the window start).
+#[inline(always)]
 fn gather(
     a: &Gas,
     lay: &Layout,
@@ -683,6 +800,12 @@ impl Replica {
             let mut s2_at = [0.0; CHECKPOINTS + 1];
             let mut kick_sum = [0.0; 3];
             let (mut x2, mut seg_q) = (0.0, 0.0);
+            let tm = &mut self.rec.timing;
+            for r in &reports {
+                tm.open_s += r.stage_s[0];
+                tm.collide_s += r.stage_s[1];
+                tm.close_s += r.stage_s[2];
+            }
             for r in &reports {
                 c.candidates += r.coll.candidates;
                 c.collisions += r.coll.collisions;

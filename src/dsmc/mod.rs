@@ -4,7 +4,10 @@ mod block;
 mod engine;
 
 pub use block::{BlockStart, BlockView, CollisionStats, collide_block};
-pub use engine::{Control, Drive, DsmcConfig, Replica, RunError, Start, initial_gas, run_replica};
+pub use engine::{
+    Control, Drive, DsmcConfig, Replica, RunError, Start, initial_gas, run_replica,
+    set_wide_instructions, wide_instructions,
+};
 
 use crate::observe::ReplicaRecord;
 use rayon::prelude::*;

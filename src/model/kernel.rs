@@ -2,7 +2,7 @@
 //! proportional to `|v12 . e|` on the approaching hemisphere `v12 . e < 0`.
 
 use super::vec3::{V3, scale};
-use rand::{Rng, RngExt};
+use rand::Rng;
 
 /// Two unit vectors `a, b` completing the unit vector `n` to an orthonormal basis (Frisvad's
 /// branch-free construction, with the sign fix of Duff et al. 2017 for `n_z < 0`).
@@ -22,28 +22,31 @@ pub fn unit_orthonormal_pair(n: V3) -> (V3, V3) {
 /// Cosine-weighted hemisphere sampling without trigonometry: if `u` is uniform on the unit
 /// sphere, `(u - n)/|u - n|` has density `|n . e| / pi` on the hemisphere `n . e < 0`
 /// (the sphere through the origin tangent to the plane `n . e = 0`). `u` is drawn by
-/// Marsaglia's (1972) disc method. The returned `e` always satisfies `v12 . e <= 0`
-/// (pitfall 8: the tangential rule is odd in `e`).
+/// Marsaglia's (1972) disc method, both disc coordinates from one 64-bit word (32 bits each:
+/// the direction is resolved to 2^-31, far below anything a collision rule can tell). The
+/// direction is `(g u - v12)/|g u - v12|`, the same vector without first dividing `v12` by `g`
+/// (one division less on the collision's critical path). The returned `e` always satisfies
+/// `v12 . e <= 0` (pitfall 8: the tangential rule is odd in `e`).
 #[inline(always)]
 pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -> V3 {
-    let inv_g = 1.0 / g;
-    let n = [v12[0] * inv_g, v12[1] * inv_g, v12[2] * inv_g];
+    const S: f64 = 1.0 / (1u64 << 31) as f64;
     loop {
         let (a, b) = loop {
-            let a = 2.0 * rng.random::<f64>() - 1.0;
-            let b = 2.0 * rng.random::<f64>() - 1.0;
+            let w = rng.next_u64();
+            let a = (w >> 32) as f64 * S - 1.0;
+            let b = (w & 0xFFFF_FFFF) as f64 * S - 1.0;
             if a * a + b * b < 1.0 {
                 break (a, b);
             }
         };
         let s = a * a + b * b;
-        let f = 2.0 * (1.0 - s).sqrt();
-        let d = [a * f - n[0], b * f - n[1], (1.0 - 2.0 * s) - n[2]];
+        let f = 2.0 * (1.0 - s).sqrt() * g;
+        let d = [a * f - v12[0], b * f - v12[1], (1.0 - 2.0 * s) * g - v12[2]];
         let d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        // |u - n| = 0 only when u = n, a null event; the guard keeps rounding away from 0/0.
-        // A non-finite v12 gives a non-finite e at once (the caller's guard reports it) rather
-        // than a loop that never ends.
-        if d2 > 1e-24 || d2.is_nan() {
+        // |g u - v12| = 0 only when u = v12 / g, a null event; the guard keeps rounding away
+        // from 0/0. A non-finite v12 (or g = 0) gives a non-finite e at once (the caller's
+        // guard reports it) rather than a loop that never ends.
+        if d2 > 1e-24 * (g * g) || !(g > 0.0 && g.is_finite()) || d2.is_nan() {
             return scale(1.0 / d2.sqrt(), d);
         }
     }

@@ -59,6 +59,15 @@ pub struct Timing {
     pub init_s: f64,
     /// Stepping: mixing, kicks, collisions, observers.
     pub step_s: f64,
+    /// DSMC thread time (summed over blocks) of the blocks' opening passes (mixing between
+    /// blocks, transform, moments, kick), their collisions, and their closing passes (tracers,
+    /// closing kick).
+    #[serde(default)]
+    pub open_s: f64,
+    #[serde(default)]
+    pub collide_s: f64,
+    #[serde(default)]
+    pub close_s: f64,
 }
 
 /// Everything one replica measured.
