@@ -1,10 +1,12 @@
 //! Collisions per second of the DSMC for the default scene (eps = beta = 0.9, q = 0.4, spins
 //! and tracers on) at N = 1e4 ... 1e7, on 1 and 2 threads. Stepping time only (the initial
 //! state is timed apart), for one replica and for the default scene's two. Run:
-//! `cargo bench --bench dsmc_throughput` (optionally `-- QUICK`).
+//! `cargo bench --bench dsmc_throughput` (optionally `-- QUICK`). Each row is the best of three
+//! runs; the bare-loop reference of the issue is measured first, in the same run.
 
 use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
-use dsmc::model::Material;
+use dsmc::model::{Material, collide_rough, sample_contact_direction};
+use rand::{RngExt, SeedableRng};
 
 fn cfg(n: usize, collisions: f64) -> DsmcConfig {
     DsmcConfig {
@@ -27,28 +29,99 @@ fn cfg(n: usize, collisions: f64) -> DsmcConfig {
     }
 }
 
+/// One measurement: collisions per second of stepping, stepping wall time, initial-state time,
+/// and the blocks' thread time per collision by stage (open, collide, close; ns).
+struct Meas {
+    rate: f64,
+    step: f64,
+    init: f64,
+    stages_ns: [f64; 3],
+}
+
 /// Collisions per second of stepping (initial states timed apart) for `replicas` replicas of
-/// `n` particles on `threads` threads, about `total_collisions` in all.
-fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64) -> (f64, f64, f64) {
+/// `n` particles on `threads` threads, about `total_collisions` in all; the best of `reps`
+/// runs (the machine is shared: the fastest run is the least disturbed one).
+fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64, reps: usize) -> Meas {
     // collisions per particle so that the run does about `total_collisions` collisions
     let c = (2.0 * total_collisions / (n * replicas) as f64).max(2.0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
+    let mut best: Option<Meas> = None;
+    for _ in 0..reps {
+        let t0 = std::time::Instant::now();
+        let recs = pool.install(|| run_replicas(&cfg(n, c), replicas, &Control::default()));
+        let wall = t0.elapsed().as_secs_f64();
+        // replicas start together, so the stepping time is the wall time after the longest start
+        let init = recs.iter().map(|r| r.timing.init_s).fold(0.0, f64::max);
+        let step = wall - init;
+        let collisions: u64 = recs.iter().map(|r| r.counters.collisions).sum();
+        let per = |f: fn(&dsmc::observe::Timing) -> f64| {
+            1e9 * recs.iter().map(|r| f(&r.timing)).sum::<f64>() / collisions as f64
+        };
+        let m = Meas {
+            rate: collisions as f64 / step,
+            step,
+            init,
+            stages_ns: [per(|t| t.open_s), per(|t| t.collide_s), per(|t| t.close_s)],
+        };
+        if best.as_ref().is_none_or(|b| m.rate > b.rate) {
+            best = Some(m);
+        }
+    }
+    best.unwrap()
+}
+
+/// The issue's reference: a bare collision loop on `n` rough spheres (struct-of-arrays
+/// velocities and spins), random pairs of the whole gas, every candidate accepted (no majorant,
+/// no clock, no tracers, no observables), the same contact sampler and collision rule; one
+/// thread. Collisions per second.
+fn bare_loop(n: usize, collisions: usize) -> f64 {
+    let mat = Material::new(0.9, 0.9, 0.4).unwrap();
+    let mut rng = dsmc::rng::Rng::seed_from_u64(7);
+    let mut v: [Vec<f64>; 3] =
+        std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
+    let mut s: [Vec<f64>; 3] =
+        std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
     let t0 = std::time::Instant::now();
-    let recs = pool.install(|| run_replicas(&cfg(n, c), replicas, &Control::default()));
-    let wall = t0.elapsed().as_secs_f64();
-    // replicas start together, so the stepping time is the wall time after the longest start
-    let init = recs.iter().map(|r| r.timing.init_s).fold(0.0, f64::max);
-    let step = wall - init;
-    let collisions: u64 = recs.iter().map(|r| r.counters.collisions).sum();
-    (collisions as f64 / step, step, init)
+    for _ in 0..collisions {
+        let i = rng.random_range(0..n);
+        let mut j = rng.random_range(0..n - 1);
+        j += (j >= i) as usize;
+        let (mut a, mut c) = ([v[0][i], v[1][i], v[2][i]], [v[0][j], v[1][j], v[2][j]]);
+        let (mut s1, mut s2) = ([s[0][i], s[1][i], s[2][i]], [s[0][j], s[1][j], s[2][j]]);
+        let v12 = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
+        let g = (v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2]).sqrt();
+        let e = sample_contact_direction(&mut rng, v12, g);
+        collide_rough(&mat, e, &mut a, &mut c, &mut s1, &mut s2);
+        for k in 0..3 {
+            (v[k][i], v[k][j], s[k][i], s[k][j]) = (a[k], c[k], s1[k], s2[k]);
+        }
+    }
+    let rate = collisions as f64 / t0.elapsed().as_secs_f64();
+    // keep the state alive (and the loop from being optimised away)
+    std::hint::black_box((&v, &s));
+    rate
 }
 
 fn main() {
     let quick = std::env::args().any(|a| a == "QUICK");
     let total = if quick { 5e6 } else { 4e7 };
+    let reps = if quick { 1 } else { 3 };
+    println!("best of {reps} runs per row");
+    println!(
+        "Reference: bare collision loop (random pairs of the whole gas, every candidate accepted, rough spheres, no tracers, no observables), 1 thread"
+    );
+    for &n in &[4096usize, 100_000, 10_000_000] {
+        let rate = (0..reps)
+            .map(|_| bare_loop(n, total as usize / 2))
+            .fold(0.0, f64::max);
+        println!(
+            "{n:>10} bare loop {rate:>14.3e} collisions/s {:>8.1} ns/collision",
+            1e9 / rate
+        );
+    }
     println!(
         "DSMC throughput, default scene (eps = beta = 0.9, q = 0.4, rotation + tracers), block 4096, dtau 1"
     );
@@ -56,33 +129,70 @@ fn main() {
         "1 replica: the blocks of one gas share the threads; 2 replicas (the default scene's): each thread mostly runs its own"
     );
     println!(
-        "{:>10} {:>8} {:>8} {:>14} {:>10} {:>10} {:>12}",
-        "N", "replicas", "threads", "collisions/s", "step_s", "init_s", "ns/collision"
+        "{:>10} {:>8} {:>8} {:>14} {:>10} {:>10} {:>12} {:>24}",
+        "N",
+        "replicas",
+        "threads",
+        "collisions/s",
+        "step_s",
+        "init_s",
+        "ns/collision",
+        "open/collide/close ns"
     );
     let mut base = None;
     for &n in &[10_000usize, 100_000, 1_000_000, 10_000_000] {
         for replicas in [1, 2] {
             let mut one = 0.0;
             for threads in [1, 2] {
-                let (rate, step, init) = measure(n, threads, replicas, total);
+                let m = measure(n, threads, replicas, total, reps);
+                let [o, c, z] = m.stages_ns;
                 println!(
-                    "{n:>10} {replicas:>8} {threads:>8} {rate:>14.3e} {step:>10.2} {init:>10.2} {:>12.1}",
-                    1e9 / rate
+                    "{n:>10} {replicas:>8} {threads:>8} {:>14.3e} {:>10.2} {:>10.2} {:>12.1} {:>24}",
+                    m.rate,
+                    m.step,
+                    m.init,
+                    1e9 / m.rate,
+                    format!("{o:.1}/{c:.1}/{z:.1}")
                 );
                 if threads == 1 {
-                    one = rate;
+                    one = m.rate;
                     if replicas == 1 {
-                        base.get_or_insert(rate);
+                        base.get_or_insert(m.rate);
                     }
                 } else {
                     println!(
                         "{:>10} speed-up on 2 threads: {:.2}; cost per collision against N = 1e4 (1 replica, 1 thread): {:.2}",
                         "",
-                        rate / one,
+                        m.rate / one,
                         base.unwrap() / one
                     );
                 }
             }
         }
     }
+    // the block step's two builds, alternated in this run (same bytes: tests/isa.rs)
+    println!(
+        "baseline vs AVX2 + BMI2 build of the block step, N = 1e5, 1 replica, 1 thread, alternated"
+    );
+    let mut best = [0.0f64; 2];
+    for _ in 0..reps.max(3) {
+        for (k, wide) in [false, true].into_iter().enumerate() {
+            dsmc::dsmc::set_wide_instructions(wide);
+            best[k] = best[k].max(measure(100_000, 1, 1, total, 1).rate);
+        }
+    }
+    dsmc::dsmc::set_wide_instructions(true);
+    println!(
+        "{:>10} baseline {:.3e}, wide {:.3e} collisions/s (best of {}): ratio {:.3}{}",
+        "",
+        best[0],
+        best[1],
+        reps.max(3),
+        best[1] / best[0],
+        if dsmc::dsmc::wide_instructions() {
+            ""
+        } else {
+            " (this CPU has no AVX2: both ran the baseline)"
+        }
+    );
 }

@@ -372,7 +372,8 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
 /// blocks' opening passes, collisions and closing passes (what a user tuning `dtau` or the
 /// block size needs: the passes cost per step, the collisions per collision).
 fn stage_thread_s(recs: &[ReplicaRecord]) -> Value {
-    let sum = |f: fn(&crate::observe::Timing) -> f64| recs.iter().map(|r| f(&r.timing)).sum::<f64>();
+    let sum =
+        |f: fn(&crate::observe::Timing) -> f64| recs.iter().map(|r| f(&r.timing)).sum::<f64>();
     json!({
         "init": sum(|t| t.init_s),
         "open": sum(|t| t.open_s),
@@ -388,14 +389,16 @@ pub fn summary(result: &Value) -> String {
     let st = &p["stage_thread_s"];
     let stage = |k: &str| st[k].as_f64().unwrap_or(0.0);
     let total: f64 = ["open", "collide", "close"].iter().map(|k| stage(k)).sum();
+    let threads = num("threads");
     let mut line = format!(
-        "{:.3e} collisions in {:.2} s ({:.3e}/s on {} threads)",
+        "{:.3e} collisions in {:.2} s ({:.3e}/s on {threads} thread{})",
         num("collisions"),
         num("wall_s"),
         num("collisions_per_s"),
-        num("threads")
+        if threads == 1.0 { "" } else { "s" }
     );
-    if num("steps") > 0.0 {
+    // the DSMC's figures (the MD has no candidates and no majorant)
+    if num("candidates") > 0.0 {
         line += &format!(
             "; {:.2} collisions per particle per step, acceptance {:.3}, {} majorant violations",
             num("collisions_per_particle_per_step"),

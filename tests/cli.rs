@@ -174,3 +174,44 @@ fn without_out_the_result_is_the_only_thing_on_stdout() {
         serde_json::from_slice(&o.stdout).expect("stdout is one JSON document");
     assert_eq!(v["schema"], "dsmc-result/1");
 }
+
+#[test]
+fn a_run_ends_with_a_summary_of_work_rates_and_stage_times() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_in(
+        dir.path(),
+        &[
+            "--particles",
+            "12000",
+            "--transient",
+            "2",
+            "--collisions-per-particle",
+            "20",
+            "--out",
+            "r.json",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let err = stderr(&o);
+    let line = err
+        .lines()
+        .find(|l| l.contains("collisions in"))
+        .unwrap_or_else(|| panic!("no summary line in: {err}"));
+    for needle in [
+        "collisions per particle per step",
+        "acceptance",
+        "majorant violations",
+        "block thread time: open",
+        "ns per collision",
+    ] {
+        assert!(line.contains(needle), "summary lacks {needle:?}: {line}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("r.json")).unwrap()).unwrap();
+    let st = &v["performance"]["stage_thread_s"];
+    for k in ["init", "open", "collide", "close"] {
+        assert!(st[k].as_f64().is_some_and(|x| x >= 0.0), "stage {k}: {st}");
+    }
+    // the collisions are timed (a check that the stages are attributed, not a timing test)
+    assert!(st["collide"].as_f64().unwrap() > 0.0);
+}

@@ -61,3 +61,15 @@ fn a_nan_relative_velocity_gives_a_nan_contact_direction_instead_of_a_hang() {
     let e = sample_contact_direction(&mut rng, [f64::NAN, 0.0, 1.0], f64::NAN);
     assert!(e.iter().any(|x| x.is_nan()));
 }
+
+#[test]
+fn a_zero_or_infinite_relative_speed_gives_a_non_finite_contact_direction_instead_of_a_hang() {
+    // Bug (found while changing the sampler, before it landed): the sampler scales the disc
+    // point by `g` and looped while `|g u - v12|^2` was not above `1e-24 g^2`, which never
+    // holds for g = 0 or g = inf.
+    let mut rng = dsmc::rng::Rng::seed_from_u64(3);
+    let e = sample_contact_direction(&mut rng, [0.0, 0.0, 0.0], 0.0);
+    assert!(e.iter().any(|x| !x.is_finite()));
+    let e = sample_contact_direction(&mut rng, [f64::INFINITY, 0.0, 0.0], f64::INFINITY);
+    assert!(e.iter().any(|x| !x.is_finite()));
+}

@@ -1,4 +1,4 @@
-//! One cache block for one step: the exact continuous-time Kac process of its particles.
+//! One cache block for one step: the Kac process of its particles, candidate by candidate.
 //!
 //! Why this samples the Boltzmann collision integral without bias. The homogeneous Boltzmann
 //! equation is the large-N limit of Kac's master equation, in which every pair `(i, j)` of the
@@ -8,17 +8,32 @@
 //! length `dt` the particles are split into blocks of `G` (a few thousand, so that a block sits
 //! in L2 cache); inside a block the pair rate is `|v_i - v_j| / (G - 1)`, so each particle's
 //! collision rate and its partners' distribution are those of the whole gas as long as the block
-//! is a random sample of it. The process inside a block is simulated exactly: candidate events
-//! form a Poisson process of rate `G g_max / 2` (exponential waiting times, no time step),
-//! candidates are uniform pairs, and a candidate is accepted with probability `|v_ij| / g_max`
-//! (thinning). `g_max = 2 max_k |v_k - vbar|` bounds every `|v_ij|` by the triangle inequality
-//! and is raised at once when a collision produces a faster particle, so it is never exceeded
-//! (violations are still counted, to show it). Between steps, particles move between blocks
-//! (see `engine.rs`); colliding particles also swap slots, which shuffles each block for free.
-//! The only approximation is that partners are drawn from `G - 1` instead of `N - 1` particles
-//! for the duration of a step: correlations of relative order `1/G`, which the tests measure
-//! against a single block holding the whole gas (the exact Kac process). Displacements are
-//! exact too: during a step each particle's `x` holds `x(t) - v t`, its displacement
+//! is a random sample of it. Inside a block the process is run by uniformization: candidates
+//! come at rate `rate = G g_max / 2`, each a uniform pair accepted with probability
+//! `|v_ij| / g_max` (thinning); `g_max = 2 max_k |v_k - vbar|` bounds every `|v_ij|` by the
+//! triangle inequality and is raised at once when a collision produces a faster particle, so it
+//! is never exceeded (violations are still counted, to show it). Between steps, particles move
+//! between blocks (see `engine.rs`); colliding particles also swap slots, which shuffles each
+//! block for free.
+//!
+//! The candidates' times. The exact process has exponential waiting times between candidates;
+//! here each candidate comes at their mean spacing `h = 1/rate` (Bird's no-time-counter count,
+//! with the count's carried fraction replaced by a random phase so that a step holds `rate dt`
+//! candidates on average; each candidate keeps its own time inside the step). The sequence of
+//! states (the jump chain) is the exact one, and the waiting times are independent of it, so
+//! the expected time integral of anything along the chain is unchanged: the velocity
+//! autocorrelation integral, hence `D`, and the energy's decay. What is dropped is the waiting
+//! times' own scatter: a particle's free flight becomes a geometric number of spacings instead
+//! of an exponential time, with the same mean and a second moment smaller by the factor
+//! `1 - p/2`, where `p ~ 2 acceptance / G` is its chance to collide at a candidate (`1.2e-4` at
+//! `G = 4096`). That moves the mean-square displacement's slope by a relative `O(1/G)`
+//! (`~1e-4`), the order of the blocks' own finite-`G` correlations and below what the accuracy
+//! study resolves (0.036 % for `D/D_E`), and saves drawing a Gamma variate per collision.
+//!
+//! The only approximations are thus of relative order `1/G`: partners are drawn from `G - 1`
+//! instead of `N - 1` particles for the duration of a step, and the clock above; the tests
+//! measure the first against a single block holding the whole gas. Displacements follow the
+//! clock exactly: during a step each particle's `x` holds `x(t) - v t`, its displacement
 //! extrapolated back to the step's start along its current velocity, which stays constant
 //! between its collisions; a collision at time `t` that changes `v` to `v'` adds `(v - v') t`,
 //! and the closing pass of the step (`engine.rs`) restores `x(dt) = x + v dt`.

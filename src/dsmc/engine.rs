@@ -666,7 +666,12 @@ impl Replica {
             counters: Counters::default(),
             rec: ReplicaRecord::default(),
             done: false,
-            scratch: Gas::default(),
+            // the block exchange's second buffer, built with the state (see `Gas::new`)
+            scratch: if Layout::new(cfg.particles, cfg.block_size).m > 1 {
+                Gas::new(cfg.particles, cfg.spin, cfg.track)
+            } else {
+                Gas::default()
+            },
         };
         r.rec.timing.init_s = t0.elapsed().as_secs_f64();
         r
@@ -729,7 +734,8 @@ impl Replica {
         let n = cfg.particles;
         let nf = n as f64;
         let lay = Layout::new(n, cfg.block_size);
-        if lay.m > 1 && self.scratch.len() != n {
+        let sc = &self.scratch;
+        if lay.m > 1 && (sc.len() != n || sc.has_spin() != SPIN || sc.is_tracked() != TRACK) {
             self.scratch = Gas::new(n, SPIN, TRACK);
         }
         let chunks = cfg.chunks.clamp(1, lay.base.max(1));
