@@ -248,17 +248,30 @@ struct Opened {
     noise: Option<Rng>,
 }
 
+/// What every block of a step shares: the run, the replica, the previous layout to gather from
+/// (when there are several blocks) and the step's instructions.
+#[derive(Clone, Copy)]
+struct Job<'a> {
+    cfg: &'a DsmcConfig,
+    replica: u64,
+    src: Option<(&'a Gas, &'a Layout, &'a [usize])>,
+    plan: &'a StepPlan,
+}
+
 /// One block's opening: gather (when there are several blocks), restart the tracks, transform,
 /// measure, half-kick.
 #[inline(always)]
 fn open_block<const SPIN: bool, const TRACK: bool>(
-    cfg: &DsmcConfig,
-    replica: u64,
+    job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
-    src: Option<(&Gas, &Layout, &[usize])>,
-    plan: &StepPlan,
 ) -> Opened {
+    let Job {
+        cfg,
+        replica,
+        src,
+        plan,
+    } = *job;
     if let Some((a, lay, offsets)) = src {
         gather(a, lay, offsets, b, view, plan);
     }
@@ -308,59 +321,53 @@ fn close_block<const TRACK: bool>(
     o.rep
 }
 
-fn collision_stream(cfg: &DsmcConfig, replica: u64, plan: &StepPlan, b: usize) -> Rng {
-    stream(cfg.seed, replica, Purpose::Collisions, plan.step, b as u64)
-}
-
-/// One block's whole step: open, collide, close.
+/// One block's whole step: open, collide, close, each stage timed.
 ///
 /// Compiled twice on x86-64: for the baseline instruction set and with AVX2 and BMI2
-/// (three-operand vector instructions, flag-free shifts: about a tenth fewer instructions),
-/// chosen at run time by [`wide_instructions`]. Both builds run the same IEEE operations in the
-/// same order (Rust never contracts `a * b + c` into an FMA, and FMA is not enabled), so they
-/// give the same bytes (tests/isa.rs).
+/// (three-operand vector instructions, flag-free shifts: 8 % fewer instructions, 5 % faster in a
+/// same-run comparison), chosen at run time by [`wide_instructions`]. Both builds run the same
+/// IEEE operations in the same order (Rust never contracts `a * b + c` into an FMA, and FMA is
+/// not enabled), so they give the same bytes (tests/isa.rs).
 fn block_step<const SPIN: bool, const TRACK: bool>(
-    cfg: &DsmcConfig,
-    replica: u64,
+    job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
-    src: Option<(&Gas, &Layout, &[usize])>,
-    plan: &StepPlan,
 ) -> BlockReport {
     #[cfg(target_arch = "x86_64")]
     if wide_instructions() {
         // SAFETY: the CPU has every feature the wide build is compiled for (checked at run time)
-        return unsafe { block_step_wide::<SPIN, TRACK>(cfg, replica, b, view, src, plan) };
+        return unsafe { block_step_wide::<SPIN, TRACK>(job, b, view) };
     }
-    block_step_body::<SPIN, TRACK>(cfg, replica, b, view, src, plan)
+    block_step_body::<SPIN, TRACK>(job, b, view)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
 fn block_step_wide<const SPIN: bool, const TRACK: bool>(
-    cfg: &DsmcConfig,
-    replica: u64,
+    job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
-    src: Option<(&Gas, &Layout, &[usize])>,
-    plan: &StepPlan,
 ) -> BlockReport {
-    block_step_body::<SPIN, TRACK>(cfg, replica, b, view, src, plan)
+    block_step_body::<SPIN, TRACK>(job, b, view)
 }
 
 #[inline(always)]
 fn block_step_body<const SPIN: bool, const TRACK: bool>(
-    cfg: &DsmcConfig,
-    replica: u64,
+    job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
-    src: Option<(&Gas, &Layout, &[usize])>,
-    plan: &StepPlan,
 ) -> BlockReport {
+    let (cfg, plan) = (job.cfg, job.plan);
     let t0 = std::time::Instant::now();
-    let o = open_block::<SPIN, TRACK>(cfg, replica, b, view, src, plan);
+    let o = open_block::<SPIN, TRACK>(job, b, view);
     let t1 = std::time::Instant::now();
-    let mut rng = collision_stream(cfg, replica, plan, b);
+    let mut rng = stream(
+        cfg.seed,
+        job.replica,
+        Purpose::Collisions,
+        plan.step,
+        b as u64,
+    );
     let coll =
         collide_block::<SPIN, TRACK>(&cfg.material, view, o.start, plan.dt, CHECKPOINTS, &mut rng);
     let t2 = std::time::Instant::now();
@@ -784,21 +791,28 @@ impl Replica {
                 Vec::new()
             };
             let reports: Vec<BlockReport> = if lay.m > 1 {
-                let src = (&self.gas, &lay, offsets.as_slice());
+                let job = Job {
+                    cfg,
+                    replica,
+                    src: Some((&self.gas, &lay, offsets.as_slice())),
+                    plan: &plan,
+                };
                 let out = views(&mut self.scratch, &lay)
                     .into_par_iter()
                     .enumerate()
-                    .map(|(b, mut view)| {
-                        block_step::<SPIN, TRACK>(cfg, replica, b, &mut view, Some(src), &plan)
-                    })
+                    .map(|(b, mut view)| block_step::<SPIN, TRACK>(&job, b, &mut view))
                     .collect();
                 std::mem::swap(&mut self.gas, &mut self.scratch);
                 out
             } else {
+                let job = Job {
+                    cfg,
+                    replica,
+                    src: None,
+                    plan: &plan,
+                };
                 let mut vs = views(&mut self.gas, &lay);
-                vec![block_step::<SPIN, TRACK>(
-                    cfg, replica, 0, &mut vs[0], None, &plan,
-                )]
+                vec![block_step::<SPIN, TRACK>(&job, 0, &mut vs[0])]
             };
             // --- combine, in block order (deterministic whatever the thread count)
             let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
