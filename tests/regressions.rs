@@ -73,3 +73,15 @@ fn a_zero_or_infinite_relative_speed_gives_a_non_finite_contact_direction_instea
     let e = sample_contact_direction(&mut rng, [f64::INFINITY, 0.0, 0.0], f64::INFINITY);
     assert!(e.iter().any(|x| !x.is_finite()));
 }
+
+#[test]
+fn a_block_with_an_infinite_speed_ends_its_step() {
+    // Bug (found in review, before it landed): with candidates at their mean spacing, an
+    // infinite speed makes the spacing 0 and the step's candidate count infinite, so the
+    // collision loop never ended and the non-finite guard was never reached.
+    let n = 100;
+    let mut vx: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
+    vx[7] = f64::INFINITY;
+    let st = block_step_on([vx, vec![0.1; n], vec![0.0; n]], 1.0);
+    assert_eq!(st.collisions, 0);
+}

@@ -207,8 +207,13 @@ struct Lane<'a> {
 /// The last candidate index `k` with `t_a + k h < dt` (0: none).
 #[inline(always)]
 fn last_candidate(t_a: f64, h: f64, dt: f64) -> u64 {
-    // `as` saturates: NaN (a non-finite state, reported by the caller's guard) gives 0
-    ((dt - t_a) / h).ceil().max(1.0) as u64 - 1
+    let n = ((dt - t_a) / h).ceil();
+    // A non-finite state (an infinite speed gives h = 0, NaN gives NaN) ends the step at once:
+    // the step's guard reports it, where a count of 2^64 candidates would never end.
+    if n.is_nan() || n >= 1e18 {
+        return 0;
+    }
+    n.max(1.0) as u64 - 1
 }
 
 impl<'a> Lane<'a> {
