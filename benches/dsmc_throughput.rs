@@ -76,7 +76,7 @@ fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64, rep
 /// The reference: a bare collision loop on `n` rough spheres (struct-of-arrays
 /// velocities and spins), random pairs of the whole gas, every candidate accepted (no majorant,
 /// no clock, no tracers, no observables), the same contact sampler and collision rule; one
-/// thread. Collisions per second.
+/// thread. Collisions per second (the rescaling every 10 collisions per particle included).
 fn bare_loop(n: usize, collisions: usize) -> f64 {
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
     let mut rng = dsmc::rng::Rng::seed_from_u64(7);
@@ -84,22 +84,53 @@ fn bare_loop(n: usize, collisions: usize) -> f64 {
         std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
     let mut s: [Vec<f64>; 3] =
         std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
+    // zero mean velocity, and the gas rescaled to its starting energy every 10 collisions per
+    // particle, so that it never cools onto its centre of mass (where g = 0 gives NaN)
+    for a in v.iter_mut() {
+        let m = a.iter().sum::<f64>() / n as f64;
+        a.iter_mut().for_each(|x| *x -= m);
+    }
+    let energy = |v: &[Vec<f64>; 3], s: &[Vec<f64>; 3]| -> f64 {
+        v.iter()
+            .chain(s.iter())
+            .flat_map(|a| a.iter())
+            .map(|x| x * x)
+            .sum()
+    };
+    let e0 = energy(&v, &s);
     let t0 = std::time::Instant::now();
-    for _ in 0..collisions {
-        let i = rng.random_range(0..n);
-        let mut j = rng.random_range(0..n - 1);
-        j += (j >= i) as usize;
-        let (mut a, mut c) = ([v[0][i], v[1][i], v[2][i]], [v[0][j], v[1][j], v[2][j]]);
-        let (mut s1, mut s2) = ([s[0][i], s[1][i], s[2][i]], [s[0][j], s[1][j], s[2][j]]);
-        let v12 = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
-        let g = (v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2]).sqrt();
-        let e = sample_contact_direction(&mut rng, v12, g);
-        collide_rough(&mat, e, &mut a, &mut c, &mut s1, &mut s2);
-        for k in 0..3 {
-            (v[k][i], v[k][j], s[k][i], s[k][j]) = (a[k], c[k], s1[k], s2[k]);
+    let mut done = 0;
+    while done < collisions {
+        let chunk = (5 * n).min(collisions - done);
+        for _ in 0..chunk {
+            let i = rng.random_range(0..n);
+            let mut j = rng.random_range(0..n - 1);
+            j += (j >= i) as usize;
+            let (mut a, mut c) = ([v[0][i], v[1][i], v[2][i]], [v[0][j], v[1][j], v[2][j]]);
+            let (mut s1, mut s2) = ([s[0][i], s[1][i], s[2][i]], [s[0][j], s[1][j], s[2][j]]);
+            let v12 = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
+            let g = (v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2]).sqrt();
+            if g == 0.0 {
+                // a pair at relative rest cannot collide (the solver never accepts one)
+                continue;
+            }
+            let e = sample_contact_direction(&mut rng, v12, g);
+            collide_rough(&mat, e, &mut a, &mut c, &mut s1, &mut s2);
+            for k in 0..3 {
+                (v[k][i], v[k][j], s[k][i], s[k][j]) = (a[k], c[k], s1[k], s2[k]);
+            }
         }
+        done += chunk;
+        let f = (e0 / energy(&v, &s)).sqrt();
+        v.iter_mut()
+            .chain(s.iter_mut())
+            .for_each(|a| a.iter_mut().for_each(|x| *x *= f));
     }
     let rate = collisions as f64 / t0.elapsed().as_secs_f64();
+    assert!(
+        energy(&v, &s).is_finite(),
+        "the bare loop's gas stays finite"
+    );
     // keep the state alive (and the loop from being optimised away)
     std::hint::black_box((&v, &s));
     rate
@@ -113,7 +144,7 @@ fn main() {
     println!(
         "Reference: bare collision loop (random pairs of the whole gas, every candidate accepted, rough spheres, no tracers, no observables), 1 thread"
     );
-    for &n in &[4096usize, 100_000, 10_000_000] {
+    for &n in &[100_000usize, 10_000_000] {
         let rate = (0..reps)
             .map(|_| bare_loop(n, total as usize / 2))
             .fold(0.0, f64::max);

@@ -408,7 +408,7 @@ pub fn summary(result: &Value) -> String {
     }
     if total > 0.0 {
         line += &format!(
-            "; block thread time: open {:.0} %, collide {:.0} %, close {:.0} % ({:.1} ns per collision)",
+            "; time in blocks: open {:.0} %, collide {:.0} %, close {:.0} % ({:.1} ns per collision)",
             100.0 * stage("open") / total,
             100.0 * stage("collide") / total,
             100.0 * stage("close") / total,

@@ -284,8 +284,7 @@ struct Checkpoint {
 }
 
 // 2: the tracers store `x - v t` (no per-particle clock array)
-// 3: candidates at their mean spacing (a step uses its random streams differently) and stage
-//    timers in the record
+// 3: stage timers in the record
 const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/3";
 
 fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(), String> {

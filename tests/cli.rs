@@ -201,7 +201,7 @@ fn a_run_ends_with_a_summary_of_work_rates_and_stage_times() {
         "collisions per particle per step",
         "acceptance",
         "majorant violations",
-        "block thread time: open",
+        "time in blocks: open",
         "ns per collision",
     ] {
         assert!(line.contains(needle), "summary lacks {needle:?}: {line}");

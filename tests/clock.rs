@@ -1,6 +1,7 @@
-//! The candidate clock of a block: candidates come at the mean spacing `1/rate` of the
-//! candidates' Poisson process from a random phase, so a step of length `dt` holds `rate dt`
-//! candidates on average (and, while the rate stays put, always the integer just below or above).
+//! The candidate clock of a block: candidates form a Poisson process of rate `G g_max / 2`, so
+//! while the rate stays put a step of length `dt` holds a Poisson number of candidates of mean
+//! `rate dt` (the clock moves by Gamma sums of runs of candidates, up to 64 at a time, and the
+//! step's last run is cut by a binomial draw: this checks that they add up to a Poisson count).
 
 use dsmc::dsmc::{BlockStart, BlockView, collide_block};
 use dsmc::model::Material;
@@ -33,26 +34,31 @@ fn candidates(g: usize, dt: f64, seed: u64) -> (u64, f64) {
 }
 
 #[test]
-fn a_step_holds_rate_times_dt_candidates_on_average() {
-    let (g, dt) = (1000, 0.01237);
-    let runs = 400;
+fn a_step_holds_a_poisson_number_of_candidates_of_mean_rate_times_dt() {
+    // rate dt about 150: two whole runs of 64 candidates and a cut one per step
+    let (g, dt) = (1000, 0.1163);
+    let runs = 1000;
     let mut counts = Vec::new();
     let mut expected = 0.0;
     for seed in 0..runs {
         let (k, e) = candidates(g, dt, seed);
         expected = e;
-        // while the rate is constant the count is the integer just below or just above
-        assert!((k as f64 - e).abs() < 1.0, "count {k} against rate dt {e}");
         counts.push(k as f64);
     }
-    let mean = counts.iter().sum::<f64>() / runs as f64;
-    let var = counts.iter().map(|k| (k - mean).powi(2)).sum::<f64>() / (runs - 1) as f64;
-    let se = (var / runs as f64).sqrt();
+    let n = runs as f64;
+    let mean = counts.iter().sum::<f64>() / n;
+    let var = counts.iter().map(|k| (k - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let se = (var / n).sqrt();
+    // the index of dispersion of a Poisson sample: 1, with standard error sqrt(2 / (n - 1))
+    let disp = var / mean;
+    let disp_se = (2.0 / (n - 1.0)).sqrt();
     println!(
-        "mean candidates {mean:.4} +- {se:.4} against rate dt = {expected:.4} ({:.2} stderr)",
+        "mean candidates {mean:.3} +- {se:.3} against rate dt = {expected:.3} ({:.2} stderr); variance / mean {disp:.3} +- {disp_se:.3}",
         (mean - expected).abs() / se
     );
-    // the fractional part of rate dt is the probability of the upper count: a Bernoulli mean,
-    // checked to 4 stderr
-    assert!((mean - expected).abs() <= 4.0 * se);
+    assert!((mean - expected).abs() <= 4.0 * se, "mean within 4 stderr");
+    assert!(
+        (disp - 1.0).abs() <= 4.0 * disp_se,
+        "dispersion within 4 stderr of 1"
+    );
 }

@@ -76,12 +76,30 @@ fn a_zero_or_infinite_relative_speed_gives_a_non_finite_contact_direction_instea
 
 #[test]
 fn a_block_with_an_infinite_speed_ends_its_step() {
-    // Bug (found in review, before it landed): with candidates at their mean spacing, an
-    // infinite speed makes the spacing 0 and the step's candidate count infinite, so the
-    // collision loop never ended and the non-finite guard was never reached.
+    // Bug (found in review): an infinite speed makes the candidates' rate infinite and every
+    // waiting time 0, so the clock never reached the end of the step and the non-finite guard
+    // after it was never reached.
     let n = 100;
     let mut vx: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
     vx[7] = f64::INFINITY;
     let st = block_step_on([vx, vec![0.1; n], vec![0.0; n]], 1.0);
     assert_eq!(st.collisions, 0);
+}
+
+#[test]
+fn a_huge_relative_speed_still_gives_a_unit_contact_direction() {
+    // Bug (found in review): with the disc point scaled by `g`, `|g u - v12|^2` overflowed for
+    // g above about 1e154 and the sampler returned the zero vector, which no guard catches.
+    let mut rng = dsmc::rng::Rng::seed_from_u64(4);
+    for _ in 0..1000 {
+        let v12 = [1e200, -3e199, 2e199];
+        let g = (v12[0] * 1e-200f64)
+            .hypot(v12[1] * 1e-200)
+            .hypot(v12[2] * 1e-200)
+            * 1e200;
+        let e = sample_contact_direction(&mut rng, v12, g);
+        let n2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+        assert!((n2 - 1.0).abs() < 1e-12, "|e|^2 = {n2}");
+        assert!(v12[0] * e[0] + v12[1] * e[1] + v12[2] * e[2] <= 0.0);
+    }
 }

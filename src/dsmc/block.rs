@@ -1,4 +1,4 @@
-//! One cache block for one step: the Kac process of its particles, candidate by candidate.
+//! One cache block for one step: the exact continuous-time Kac process of its particles.
 //!
 //! Why this samples the Boltzmann collision integral without bias. The homogeneous Boltzmann
 //! equation is the large-N limit of Kac's master equation, in which every pair `(i, j)` of the
@@ -8,32 +8,17 @@
 //! length `dt` the particles are split into blocks of `G` (a few thousand, so that a block sits
 //! in L2 cache); inside a block the pair rate is `|v_i - v_j| / (G - 1)`, so each particle's
 //! collision rate and its partners' distribution are those of the whole gas as long as the block
-//! is a random sample of it. Inside a block the process is run by uniformization: candidates
-//! come at rate `rate = G g_max / 2`, each a uniform pair accepted with probability
-//! `|v_ij| / g_max` (thinning); `g_max = 2 max_k |v_k - vbar|` bounds every `|v_ij|` by the
-//! triangle inequality and is raised at once when a collision produces a faster particle, so it
-//! is never exceeded (violations are still counted, to show it). Between steps, particles move
-//! between blocks (see `engine.rs`); colliding particles also swap slots, which shuffles each
-//! block for free.
-//!
-//! The candidates' times. The exact process has exponential waiting times between candidates;
-//! here each candidate comes at their mean spacing `h = 1/rate` (Bird's no-time-counter count,
-//! with the count's carried fraction replaced by a random phase so that a step holds `rate dt`
-//! candidates on average; each candidate keeps its own time inside the step). The sequence of
-//! states (the jump chain) is the exact one, and the waiting times are independent of it, so
-//! the expected time integral of anything along the chain is unchanged: the velocity
-//! autocorrelation integral, hence `D`, and the energy's decay. What is dropped is the waiting
-//! times' own scatter: a particle's free flight becomes a geometric number of spacings instead
-//! of an exponential time, with the same mean and a second moment smaller by the factor
-//! `1 - p/2`, where `p ~ 2 acceptance / G` is its chance to collide at a candidate (`1.2e-4` at
-//! `G = 4096`). That moves the mean-square displacement's slope by a relative `O(1/G)`
-//! (`~1e-4`), the order of the blocks' own finite-`G` correlations and below what the accuracy
-//! study resolves (0.036 % for `D/D_E`), and saves drawing a Gamma variate per collision.
-//!
-//! The only approximations are thus of relative order `1/G`: partners are drawn from `G - 1`
-//! instead of `N - 1` particles for the duration of a step, and the clock above; the tests
-//! measure the first against a single block holding the whole gas. Displacements follow the
-//! clock exactly: during a step each particle's `x` holds `x(t) - v t`, its displacement
+//! is a random sample of it. The process inside a block is simulated exactly: candidate events
+//! form a Poisson process of rate `G g_max / 2` (exponential waiting times, no time step),
+//! candidates are uniform pairs, and a candidate is accepted with probability `|v_ij| / g_max`
+//! (thinning). `g_max = 2 max_k |v_k - vbar|` bounds every `|v_ij|` by the triangle inequality
+//! and is raised at once when a collision produces a faster particle, so it is never exceeded
+//! (violations are still counted, to show it). Between steps, particles move between blocks
+//! (see `engine.rs`); colliding particles also swap slots, which shuffles each block for free.
+//! The only approximation is that partners are drawn from `G - 1` instead of `N - 1` particles
+//! for the duration of a step: correlations of relative order `1/G`, which the tests measure
+//! against a single block holding the whole gas (the exact Kac process). Displacements are
+//! exact too: during a step each particle's `x` holds `x(t) - v t`, its displacement
 //! extrapolated back to the step's start along its current velocity, which stays constant
 //! between its collisions; a collision at time `t` that changes `v` to `v'` adds `(v - v') t`,
 //! and the closing pass of the step (`engine.rs`) restores `x(dt) = x + v dt`.
@@ -130,6 +115,61 @@ fn candidate<const PACKED: bool>(rng: &mut Rng, g: usize) -> (usize, usize, u64)
     (i, j, acc)
 }
 
+/// `Gamma(k, 1)` for an integer `k >= 1`: the sum of `k` standard exponentials, by the exact
+/// rejection method of Marsaglia & Tsang (2000) — about one normal and one uniform whatever `k`.
+#[inline]
+fn gamma_int(k: u32, rng: &mut Rng) -> f64 {
+    let d = k as f64 - 1.0 / 3.0;
+    let c = 1.0 / (9.0 * d).sqrt();
+    loop {
+        let x: f64 = rng.sample(StandardNormal);
+        let v = 1.0 + c * x;
+        if v <= 0.0 {
+            continue;
+        }
+        let v = v * v * v;
+        let u = uniform(rng);
+        let x2 = x * x;
+        // the squeeze accepts almost always; the logarithmic test is the exact one
+        if u < 1.0 - 0.0331 * x2 * x2 || u.ln() < 0.5 * x2 + d * (1.0 - v + v.ln()) {
+            return d * v;
+        }
+    }
+}
+
+/// Binomial(`k`, `p`) for small `k`, by counting uniforms.
+fn binomial_small(k: u32, p: f64, rng: &mut Rng) -> u64 {
+    (0..k).map(|_| (uniform(rng) < p) as u64).sum()
+}
+
+/// Rejected candidates after which the clock is advanced even without a collision, so that a
+/// block whose pairs are never accepted (all at rest relative to each other) still ends its step.
+const CLOCK_CHUNK: u32 = 64;
+
+/// Moves the clock over a run of `k` candidates (a Gamma(k) / rate waiting time) and counts
+/// them; true when the run's last candidate lies beyond `dt`, i.e. the step has ended. The
+/// `k - 1` earlier candidates are then uniform on (t, t_last), so those before `dt` are counted
+/// by a binomial draw.
+#[inline(always)]
+fn advance_clock(
+    t: &mut f64,
+    k: &mut u32,
+    rate: f64,
+    dt: f64,
+    candidates: &mut u64,
+    rng: &mut Rng,
+) -> bool {
+    let tn = *t + gamma_int(*k, rng) / rate;
+    if tn >= dt {
+        *candidates += binomial_small(*k - 1, (dt - *t) / (tn - *t), rng);
+        return true;
+    }
+    *t = tn;
+    *candidates += *k as u64;
+    *k = 0;
+    false
+}
+
 /// Runs the collisions of one block over internal time `dt`. `checkpoints + 1` values of the
 /// block's `sum v^2` are recorded at equally spaced times (for the rescaled-time clock).
 #[inline(always)]
@@ -171,13 +211,7 @@ struct Ptrs {
 }
 
 /// One block's collision loop, between two of its accepted collisions: the majorant, the
-/// candidate clock, the checkpoints and the counters.
-///
-/// The clock: candidate `k >= 1` after the anchor comes at `t_a + k h`, with `h = 1/rate` the
-/// mean spacing of the candidates' Poisson process (rate `G g_max / 2`); the first anchor is at
-/// `(u - 1) h` with `u` uniform, so the expected number of candidates in the step is exactly
-/// `rate dt`; a raised majorant re-anchors at the collision that raised it. See the module
-/// documentation for why the spacing may be its mean.
+/// clock, the checkpoints and the counters.
 struct Lane<'a> {
     mat: &'a Material,
     p: Ptrs,
@@ -195,25 +229,15 @@ struct Lane<'a> {
     gmax2: f64,
     /// `gmax / 2^ACC_BITS`: the acceptance field `acc` stands for `U gmax` in `[acc, acc + 1) unit`
     unit: f64,
-    h: f64,
-    t_a: f64,
-    k: u64,
-    k_end: u64,
+    /// the candidates' rate `G gmax / 2`, the clock, and the candidates since it last moved
+    rate: f64,
+    t: f64,
+    k: u32,
+    /// the step is over (a later call of `next` returns false at once)
+    done: bool,
     cands: u64,
     colls: u64,
     viols: u64,
-}
-
-/// The last candidate index `k` with `t_a + k h < dt` (0: none).
-#[inline(always)]
-fn last_candidate(t_a: f64, h: f64, dt: f64) -> u64 {
-    let n = ((dt - t_a) / h).ceil();
-    // A non-finite state (an infinite speed gives h = 0, NaN gives NaN) ends the step at once:
-    // the step's guard reports it, where a count of 2^64 candidates would never end.
-    if n.is_nan() || n >= 1e18 {
-        return 0;
-    }
-    n.max(1.0) as u64 - 1
 }
 
 impl<'a> Lane<'a> {
@@ -244,7 +268,6 @@ impl<'a> Lane<'a> {
             x: b.x.each_mut().map(|a| a.as_mut_ptr()),
             p: b.p.each_mut().map(|a| a.as_mut_ptr()),
         };
-        let phase = uniform(rng);
         let mut lane = Lane {
             mat,
             p,
@@ -260,17 +283,15 @@ impl<'a> Lane<'a> {
             vmax2: start.vmax2,
             gmax2: 0.0,
             unit: 0.0,
-            h: 0.0,
-            t_a: 0.0,
+            rate: 0.0,
+            t: 0.0,
             k: 0,
-            k_end: 0,
+            done: false,
             cands: 0,
             colls: 0,
             viols: 0,
         };
         lane.set_majorant();
-        lane.t_a = (phase - 1.0) * lane.h;
-        lane.k_end = last_candidate(lane.t_a, lane.h, dt);
         Some(lane)
     }
 
@@ -281,7 +302,12 @@ impl<'a> Lane<'a> {
         let gmax = 2.0 * self.vmax2.sqrt() + 1e-300;
         self.gmax2 = gmax * gmax;
         self.unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
-        self.h = 2.0 / (self.g as f64 * gmax);
+        self.rate = 0.5 * self.g as f64 * gmax;
+        // An infinite speed (a non-finite state: the step's guard reports it) would make every
+        // waiting time 0 and the step endless: it ends the step at once instead.
+        if self.rate == f64::INFINITY {
+            self.done = true;
+        }
     }
 
     /// Runs candidates up to the next accepted one and performs that collision (true), or
@@ -301,15 +327,24 @@ impl<'a> Lane<'a> {
             *a[2].add(i) = w[2];
         };
         let g = self.g;
+        if self.done {
+            return false;
+        }
+        // Candidates form a Poisson process of rate `rate`, and the state, so the rate, changes
+        // only at accepted ones. Candidate times are independent of their pairs and acceptance
+        // draws, so the clock need not be drawn per candidate: the time from one event to the
+        // next accepted candidate, `k` candidates later, is a sum of `k` exponentials,
+        // Gamma(k) / rate, drawn at acceptance. If it lands beyond `dt`, the step ended before
+        // that candidate, after only rejected ones (no state change): the candidate is dropped
+        // and the step is over. Long runs of rejections advance the clock every CLOCK_CHUNK
+        // candidates (Gamma sums add up).
         let (i, j, gg) = {
-            let (mut k, k_end, unit) = (self.k, self.k_end, self.unit);
+            let (mut k, unit, rate, dt) = (self.k, self.unit, self.rate, self.dt);
+            let (mut t, mut cands) = (self.t, self.cands);
             let rng = &mut *self.rng;
             let found = loop {
-                if k == k_end {
-                    break None;
-                }
-                k += 1;
                 let (i, j, acc) = candidate::<PACKED>(rng, g);
+                k += 1;
                 let (v1, v2) = (ld(v, i), ld(v, j));
                 let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
                 let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
@@ -327,16 +362,26 @@ impl<'a> Lane<'a> {
                     }
                 };
                 if accepted {
-                    break Some((i, j, gg));
+                    break if advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
+                        None
+                    } else {
+                        Some((i, j, gg))
+                    };
+                }
+                if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
+                    break None;
                 }
             };
-            self.k = k;
+            (self.k, self.t, self.cands) = (k, t, cands);
             match found {
                 Some(c) => c,
-                None => return false,
+                None => {
+                    self.done = true;
+                    return false;
+                }
             }
         };
-        let t = self.t_a + self.k as f64 * self.h;
+        let t = self.t;
         // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
         self.viols += (gg > self.gmax2) as u64;
         while self.t_ck <= t {
@@ -393,10 +438,6 @@ impl<'a> Lane<'a> {
             // the candidates from here on come at the new spacing
             self.vmax2 = m2;
             self.set_majorant();
-            self.cands += self.k;
-            self.k = 0;
-            self.t_a = t;
-            self.k_end = last_candidate(t, self.h, self.dt);
         }
         true
     }
@@ -404,7 +445,7 @@ impl<'a> Lane<'a> {
     /// Adds the step's counts to the stats and fills the remaining checkpoints.
     fn finish(self) {
         let st = self.st;
-        st.candidates += self.cands + self.k;
+        st.candidates += self.cands;
         st.collisions += self.colls;
         st.violations += self.viols;
         st.s2_at.resize(self.checkpoints + 1, self.s2);

@@ -387,16 +387,10 @@ pub fn wide_instructions() -> bool {
         1 => false,
         2 => true,
         _ => {
-            #[cfg(target_arch = "x86_64")]
-            let wide = std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("bmi1")
-                && std::arch::is_x86_feature_detected!("bmi2")
-                && std::arch::is_x86_feature_detected!("lzcnt")
-                && std::arch::is_x86_feature_detected!("popcnt");
-            #[cfg(not(target_arch = "x86_64"))]
-            let wide = false;
-            ISA.store(1 + wide as u8, Ordering::Relaxed);
-            wide
+            let wide = cpu_has_wide();
+            // a concurrent `set_wide_instructions` may have stored its choice meanwhile: keep it
+            let _ = ISA.compare_exchange(0, 1 + wide as u8, Ordering::Relaxed, Ordering::Relaxed);
+            ISA.load(Ordering::Relaxed) == 2
         }
     }
 }
@@ -404,9 +398,19 @@ pub fn wide_instructions() -> bool {
 /// Forces the baseline build (`false`) or, where the CPU has it, the AVX2 + BMI2 one (`true`):
 /// for the test that both give the same bytes, and for benchmarks comparing them.
 pub fn set_wide_instructions(on: bool) {
-    ISA.store(0, Ordering::Relaxed);
-    let wide = on && wide_instructions();
+    let wide = on && cpu_has_wide();
     ISA.store(1 + wide as u8, Ordering::Relaxed);
+}
+
+fn cpu_has_wide() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("bmi1")
+        && std::arch::is_x86_feature_detected!("bmi2")
+        && std::arch::is_x86_feature_detected!("lzcnt")
+        && std::arch::is_x86_feature_detected!("popcnt");
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 /// The closing pass of the tracers, one sweep: advance every displacement to the end of the step

@@ -1,5 +1,4 @@
-//! Spatially homogeneous DSMC: cache blocks running the Kac process (candidates at their mean
-//! spacing), mixed every step.
+//! Spatially homogeneous DSMC: cache blocks running the exact Kac process, mixed every step.
 
 mod block;
 mod engine;

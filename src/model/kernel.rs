@@ -30,6 +30,13 @@ pub fn unit_orthonormal_pair(n: V3) -> (V3, V3) {
 #[inline(always)]
 pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -> V3 {
     const S: f64 = 1.0 / (1u64 << 31) as f64;
+    // beyond 1e150, |g u - v12|^2 could overflow: the same direction from v12 / g (exactly the
+    // unscaled arithmetic below that)
+    let (v12, g) = if g > 1e150 {
+        (scale(1.0 / g, v12), 1.0)
+    } else {
+        (v12, g)
+    };
     loop {
         let (a, b) = loop {
             let w = rng.next_u64();

@@ -59,9 +59,10 @@ pub struct Timing {
     pub init_s: f64,
     /// Stepping: mixing, kicks, collisions, observers.
     pub step_s: f64,
-    /// DSMC thread time (summed over blocks) of the blocks' opening passes (mixing between
-    /// blocks, transform, moments, kick), their collisions, and their closing passes (tracers,
-    /// closing kick).
+    /// DSMC: time inside the blocks' opening passes (mixing between blocks, transform,
+    /// moments, kick), their collisions, and their closing passes (tracers, closing kick),
+    /// summed over blocks (each measured on its worker's clock: thread time on a machine that
+    /// is not oversubscribed).
     #[serde(default)]
     pub open_s: f64,
     #[serde(default)]
