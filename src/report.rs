@@ -368,7 +368,7 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     })
 }
 
-/// Thread time by stage, summed over replicas: the initial states, and for the DSMC the
+/// Time by stage, summed over blocks and replicas: the initial states, and for the DSMC the
 /// blocks' opening passes, collisions and closing passes (what a user tuning `dtau` or the
 /// block size needs: the passes cost per step, the collisions per collision).
 fn stage_thread_s(recs: &[ReplicaRecord]) -> Value {
