@@ -181,28 +181,39 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     checkpoints: usize,
     rng: &mut Rng,
 ) -> CollisionStats {
-    let packed = b.len() <= PACKED_MAX;
-    let mut st = CollisionStats::default();
-    let Some(mut lane) = Lane::new::<SPIN, TRACK>(mat, b, start, dt, checkpoints, rng, &mut st)
-    else {
+    let g = b.len();
+    assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
+    assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
+    assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g)));
+    let mut st = CollisionStats {
+        s2_at: Vec::with_capacity(checkpoints + 1),
+        ..Default::default()
+    };
+    if g < 2 {
         st.s2_at.resize(checkpoints + 1, start.s2);
         return st;
-    };
-    // SAFETY: `Lane::new` checked the view; it stays borrowed (through `lane`) until `finish`.
-    unsafe {
-        if packed {
-            while lane.next::<SPIN, TRACK, true>() {}
-        } else {
-            while lane.next::<SPIN, TRACK, false>() {}
-        }
     }
-    lane.finish();
+    // SAFETY (of every access through these pointers in `run`): they come from distinct `&mut`
+    // slices borrowed for the whole call, every index used is below `g`, and with SPIN (TRACK)
+    // every spin (tracking) slice has length `g` (asserted above); the slices themselves are
+    // not touched while the pointers are in use.
+    let ptrs = Ptrs {
+        v: b.v.each_mut().map(|a| a.as_mut_ptr()),
+        s: b.s.each_mut().map(|a| a.as_mut_ptr()),
+        x: b.x.each_mut().map(|a| a.as_mut_ptr()),
+        p: b.p.each_mut().map(|a| a.as_mut_ptr()),
+    };
+    let s2 = if g <= PACKED_MAX {
+        unsafe { run::<SPIN, TRACK, true>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st) }
+    } else {
+        unsafe { run::<SPIN, TRACK, false>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st) }
+    };
+    st.s2_at.resize(checkpoints + 1, s2);
     st
 }
 
 /// Base pointers of a block's arrays, held in locals so that the collision loop does not reload
 /// them from the [`BlockView`].
-#[derive(Clone, Copy)]
 struct Ptrs {
     v: [*mut f64; 3],
     s: [*mut f64; 3],
@@ -210,204 +221,122 @@ struct Ptrs {
     p: [*mut f64; 3],
 }
 
-/// One block's collision loop, between two of its accepted collisions: the majorant, the
-/// clock, the checkpoints and the counters.
-struct Lane<'a> {
-    mat: &'a Material,
-    p: Ptrs,
+/// The collision loop of [`collide_block`] (`PACKED`: candidates from one word); returns the
+/// final `sum v^2`.
+///
+/// # Safety
+/// Every pointer of `ptrs` must be valid for reads and writes of `g` elements (the spin ones
+/// with SPIN, the tracking ones with TRACK), the arrays must not overlap, and nothing else may
+/// access them during the call.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn run<const SPIN: bool, const TRACK: bool, const PACKED: bool>(
+    mat: &Material,
+    ptrs: &Ptrs,
     g: usize,
-    rng: &'a mut Rng,
-    st: &'a mut CollisionStats,
+    start: BlockStart,
     dt: f64,
     checkpoints: usize,
-    /// checkpoint spacing, and the next checkpoint (its index and time; infinite when all done)
-    h_ck: f64,
-    next_ck: usize,
-    t_ck: f64,
-    s2: f64,
-    vmax2: f64,
-    gmax2: f64,
-    /// `gmax / 2^ACC_BITS`: the acceptance field `acc` stands for `U gmax` in `[acc, acc + 1) unit`
-    unit: f64,
-    /// the candidates' rate `G gmax / 2`, the clock, and the candidates since it last moved
-    rate: f64,
-    t: f64,
-    k: u32,
-    /// the step is over (a later call of `next` returns false at once)
-    done: bool,
-    cands: u64,
-    colls: u64,
-    viols: u64,
-}
-
-impl<'a> Lane<'a> {
-    /// The loop's state at the start of the step; `None` for a block of fewer than 2 particles.
-    fn new<const SPIN: bool, const TRACK: bool>(
-        mat: &'a Material,
-        b: &'a mut BlockView<'_>,
-        start: BlockStart,
-        dt: f64,
-        checkpoints: usize,
-        rng: &'a mut Rng,
-        st: &'a mut CollisionStats,
-    ) -> Option<Lane<'a>> {
-        let g = b.len();
-        assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
-        assert!(!SPIN || b.s.iter().all(|a| a.len() == g));
-        assert!(!TRACK || (b.x.iter().chain(b.p.iter()).all(|a| a.len() == g)));
-        if g < 2 {
-            return None;
-        }
-        st.s2_at = Vec::with_capacity(checkpoints + 1);
-        // SAFETY (of every access through these pointers in `next`): they come from distinct
-        // `&mut` slices borrowed for the lane's lifetime, every index used is below `g`, and
-        // with SPIN (TRACK) every spin (tracking) slice has length `g` (asserted above).
-        let p = Ptrs {
-            v: b.v.each_mut().map(|a| a.as_mut_ptr()),
-            s: b.s.each_mut().map(|a| a.as_mut_ptr()),
-            x: b.x.each_mut().map(|a| a.as_mut_ptr()),
-            p: b.p.each_mut().map(|a| a.as_mut_ptr()),
-        };
-        let mut lane = Lane {
-            mat,
-            p,
-            g,
-            rng,
-            st,
-            dt,
-            checkpoints,
-            h_ck: dt / checkpoints as f64,
-            next_ck: 0,
-            t_ck: 0.0,
-            s2: start.s2,
-            vmax2: start.vmax2,
-            gmax2: 0.0,
-            unit: 0.0,
-            rate: 0.0,
-            t: 0.0,
-            k: 0,
-            done: false,
-            cands: 0,
-            colls: 0,
-            viols: 0,
-        };
-        lane.set_majorant();
-        Some(lane)
+    rng: &mut Rng,
+    st: &mut CollisionStats,
+) -> f64 {
+    let Ptrs { v, s, x, p } = *ptrs;
+    // SAFETY: the caller's contract; `i < g` wherever these are called.
+    let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
+    let sto = |a: [*mut f64; 3], i: usize, w: [f64; 3]| unsafe {
+        *a[0].add(i) = w[0];
+        *a[1].add(i) = w[1];
+        *a[2].add(i) = w[2];
+    };
+    let mut s2 = start.s2;
+    // |v_i - v_j| <= |v_i| + |v_j| <= 2 max |v|: a majorant of every candidate (the mean
+    // velocity is removed every step, so centring on 0 costs nothing in acceptance).
+    let mut vmax2 = start.vmax2;
+    let mut gmax = 2.0 * vmax2.sqrt() + 1e-300;
+    let mut gmax2 = gmax * gmax;
+    let mut rate = 0.5 * g as f64 * gmax;
+    // the acceptance field `acc` stands for U = (acc + V) / 2^ACC_BITS, V uniform in [0, 1)
+    let mut unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
+    // An infinite speed (a non-finite state: the step's guard reports it) would make every
+    // waiting time 0 and the step endless: it ends the step at once instead.
+    if rate == f64::INFINITY {
+        return s2;
     }
-
-    /// `|v_i - v_j| <= |v_i| + |v_j| <= 2 max |v|`: a majorant of every candidate (the mean
-    /// velocity is removed every step, so centring on 0 costs nothing in acceptance).
-    #[inline(always)]
-    fn set_majorant(&mut self) {
-        let gmax = 2.0 * self.vmax2.sqrt() + 1e-300;
-        self.gmax2 = gmax * gmax;
-        self.unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
-        self.rate = 0.5 * self.g as f64 * gmax;
-        // An infinite speed (a non-finite state: the step's guard reports it) would make every
-        // waiting time 0 and the step endless: it ends the step at once instead.
-        if self.rate == f64::INFINITY {
-            self.done = true;
+    let h = dt / checkpoints as f64;
+    // the next checkpoint, and its time (infinite once all are recorded)
+    let ck_time = |n: usize| {
+        if n <= checkpoints {
+            n as f64 * h
+        } else {
+            f64::INFINITY
         }
-    }
-
-    /// Runs candidates up to the next accepted one and performs that collision (true), or
-    /// reaches the end of the step (false, and false again on every later call).
-    ///
-    /// # Safety
-    /// `PACKED` only if `g <= PACKED_MAX`; the view the lane was built from must not be
-    /// accessed otherwise while the lane is in use.
-    #[inline(always)]
-    unsafe fn next<const SPIN: bool, const TRACK: bool, const PACKED: bool>(&mut self) -> bool {
-        let Ptrs { v, s, x, p } = self.p;
-        // SAFETY: `Lane::new`'s checks; `i < g` wherever these are called.
-        let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
-        let sto = |a: [*mut f64; 3], i: usize, w: [f64; 3]| unsafe {
-            *a[0].add(i) = w[0];
-            *a[1].add(i) = w[1];
-            *a[2].add(i) = w[2];
-        };
-        let g = self.g;
-        if self.done {
-            return false;
-        }
-        // Candidates form a Poisson process of rate `rate`, and the state, so the rate, changes
-        // only at accepted ones. Candidate times are independent of their pairs and acceptance
-        // draws, so the clock need not be drawn per candidate: the time from one event to the
-        // next accepted candidate, `k` candidates later, is a sum of `k` exponentials,
-        // Gamma(k) / rate, drawn at acceptance. If it lands beyond `dt`, the step ended before
-        // that candidate, after only rejected ones (no state change): the candidate is dropped
-        // and the step is over. Long runs of rejections advance the clock every CLOCK_CHUNK
-        // candidates (Gamma sums add up).
-        let (i, j, gg) = {
-            let (mut k, unit, rate, dt) = (self.k, self.unit, self.rate, self.dt);
-            let (mut t, mut cands) = (self.t, self.cands);
-            let rng = &mut *self.rng;
-            let found = loop {
-                let (i, j, acc) = candidate::<PACKED>(rng, g);
-                k += 1;
-                let (v1, v2) = (ld(v, i), ld(v, j));
-                let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
-                let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
-                // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its
-                // upper end an acceptance; in between (rarely) the remaining bits of U are
-                // drawn: the test stays exact.
-                let lo = acc as f64 * unit;
-                let accepted = if lo * lo >= gg {
-                    false
-                } else {
-                    let hi = lo + unit;
-                    hi * hi <= gg || {
-                        let u = lo + uniform(rng) * unit;
-                        u * u < gg
-                    }
-                };
-                if accepted {
-                    break if advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
-                        None
-                    } else {
-                        Some((i, j, gg))
-                    };
-                }
-                if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
-                    break None;
+    };
+    let mut next_ck = 0usize;
+    let mut t_ck = ck_time(0);
+    let mut t = 0.0;
+    // Candidates form a Poisson process of rate `rate`, and the state, so the rate, changes only
+    // at accepted ones. Candidate times are independent of their pairs and acceptance draws, so
+    // the clock need not be drawn per candidate: the time from one event to the next accepted
+    // candidate, `k` candidates later, is a sum of `k` exponentials, Gamma(k) / rate, drawn at
+    // acceptance. If it lands beyond `dt`, the step ended before that candidate, after only
+    // rejected ones (no state change): the candidate is dropped and the step is over. Long runs
+    // of rejections advance the clock every CLOCK_CHUNK candidates (Gamma sums add up).
+    let mut k = 0u32;
+    let (mut cands, mut colls, mut viols) = (0u64, 0u64, 0u64);
+    'step: loop {
+        // the candidates up to the next accepted one (the inner loop, run ~4 times per collision)
+        let (i, j, gg) = loop {
+            let (i, j, acc) = candidate::<PACKED>(rng, g);
+            k += 1;
+            let (v1, v2) = (ld(v, i), ld(v, j));
+            let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
+            let gg = v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2];
+            // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper
+            // end an acceptance; in between (rarely) the remaining bits V are drawn: the test
+            // stays exact.
+            let lo = acc as f64 * unit;
+            let accepted = if lo * lo >= gg {
+                false
+            } else {
+                let hi = lo + unit;
+                hi * hi <= gg || {
+                    let u = lo + uniform(rng) * unit;
+                    u * u < gg
                 }
             };
-            (self.k, self.t, self.cands) = (k, t, cands);
-            match found {
-                Some(c) => c,
-                None => {
-                    self.done = true;
-                    return false;
-                }
+            if accepted {
+                break (i, j, gg);
+            }
+            if k == CLOCK_CHUNK && advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
+                break 'step;
             }
         };
-        let t = self.t;
-        // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
-        self.viols += (gg > self.gmax2) as u64;
-        while self.t_ck <= t {
-            self.st.s2_at.push(self.s2);
-            self.next_ck += 1;
-            self.t_ck = if self.next_ck <= self.checkpoints {
-                self.next_ck as f64 * self.h_ck
-            } else {
-                f64::INFINITY
-            };
+        if advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
+            break;
         }
-        self.colls += 1;
+        // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
+        viols += (gg > gmax2) as u64;
+        while t_ck <= t {
+            st.s2_at.push(s2);
+            next_ck += 1;
+            t_ck = ck_time(next_ck);
+        }
+        colls += 1;
         // Reload the pair (from L1) rather than keep it live through the candidate loop, where
         // holding six velocities spills registers on every (mostly rejected) candidate.
         let (v1, v2) = (ld(v, std::hint::black_box(i)), ld(v, j));
         let v12 = [v1[0] - v2[0], v1[1] - v2[1], v1[2] - v2[2]];
-        let e = sample_contact_direction(self.rng, v12, gg.sqrt());
+        let gabs = gg.sqrt();
+        let e = sample_contact_direction(rng, v12, gabs);
         let (mut a, mut c) = (v1, v2);
         // particles i and j swap slots as they collide: i moves to slot j and vice versa
         if SPIN {
             let (mut s1, mut s2v) = (ld(s, i), ld(s, j));
-            collide_rough(self.mat, e, &mut a, &mut c, &mut s1, &mut s2v);
+            collide_rough(mat, e, &mut a, &mut c, &mut s1, &mut s2v);
             sto(s, j, s1);
             sto(s, i, s2v);
         } else {
-            collide_smooth(self.mat, e, &mut a, &mut c);
+            collide_smooth(mat, e, &mut a, &mut c);
         }
         if TRACK {
             // `x - v t` is continuous at the collision: `x' = x + (v - v') t`, where the change
@@ -431,25 +360,23 @@ impl<'a> Lane<'a> {
         // |a|^2 + |c|^2 = (|a + c|^2 + |a - c|^2) / 2 and a + c = v1 + v2 (momentum; up to
         // rounding), so the pair's v^2 changes by (|a - c|^2 - |v1 - v2|^2) / 2
         let ac = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
-        self.s2 += 0.5 * ((ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2]) - gg);
+        s2 += 0.5 * ((ac[0] * ac[0] + ac[1] * ac[1] + ac[2] * ac[2]) - gg);
         let m2 = a2.max(c2);
-        if m2 > self.vmax2 {
-            // a faster particle raises the majorant (so it is never exceeded) and the rate:
-            // the candidates from here on come at the new spacing
-            self.vmax2 = m2;
-            self.set_majorant();
+        if m2 > vmax2 {
+            vmax2 = m2;
+            gmax = 2.0 * vmax2.sqrt();
+            gmax2 = gmax * gmax;
+            rate = 0.5 * g as f64 * gmax;
+            unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
+            if rate == f64::INFINITY {
+                break;
+            }
         }
-        true
     }
-
-    /// Adds the step's counts to the stats and fills the remaining checkpoints.
-    fn finish(self) {
-        let st = self.st;
-        st.candidates += self.cands;
-        st.collisions += self.colls;
-        st.violations += self.viols;
-        st.s2_at.resize(self.checkpoints + 1, self.s2);
-    }
+    st.candidates += cands;
+    st.collisions += colls;
+    st.violations += viols;
+    s2
 }
 
 /// The block's `sum v^2` and `max v^2` when its collisions start.
