@@ -1,12 +1,13 @@
 //! Collisions per second of the DSMC for the default scene (eps = beta = 0.9, q = 0.4, spins
 //! and tracers on) at N = 1e4 ... 1e7, on 1 and 2 threads. Stepping time only (the initial
 //! state is timed apart), for one replica and for the default scene's two. Run:
-//! `cargo bench --bench dsmc_throughput` (optionally `-- QUICK`). Each row is the best of three
+//! `cargo bench --bench dsmc_throughput` (optionally `-- QUICK`; `-- FLOORS` stops after the
+//! reference loops and the floors of the aim). Each row is the best of three
 //! runs; the bare-loop reference of the issue is measured first, in the same run.
 
 use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
 use dsmc::model::{Material, collide_rough, sample_contact_direction};
-use rand::{RngExt, SeedableRng};
+use rand::{Rng as _, RngExt, SeedableRng};
 
 fn cfg(n: usize, collisions: f64) -> DsmcConfig {
     DsmcConfig {
@@ -136,6 +137,133 @@ fn bare_loop(n: usize, collisions: usize) -> f64 {
     rate
 }
 
+/// Floor 1 of the aim: the collision alone on data in L2 cache. `n` rough spheres (a gas of one
+/// block's size, so every access hits L2), random pairs by one multiply-shift per index (the
+/// cheapest draw: not exactly uniform, which only makes the floor lower), every candidate
+/// accepted, the solver's own contact sampler and collision rule; nothing else. Whatever the
+/// solver does per collision includes this work. Nanoseconds per collision.
+#[inline(always)]
+fn collision_floor_body(n: usize, collisions: usize, seed: u64) -> f64 {
+    let mat = Material::new(0.9, 0.9, 0.4).unwrap();
+    let mut rng = dsmc::rng::Rng::seed_from_u64(seed);
+    let mut v: [Vec<f64>; 3] =
+        std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
+    let mut s: [Vec<f64>; 3] =
+        std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
+    let e0: f64 = v.iter().chain(s.iter()).flatten().map(|x| x * x).sum();
+    let (n1, n2) = (n as u64, n as u64 - 1);
+    let t0 = std::time::Instant::now();
+    let mut done = 0;
+    while done < collisions {
+        let chunk = (5 * n).min(collisions - done);
+        for _ in 0..chunk {
+            let r = rng.next_u64();
+            let i = (((r >> 32) * n1) >> 32) as usize;
+            let mut j = (((r & 0xFFFF_FFFF) * n2) >> 32) as usize;
+            j += (j >= i) as usize;
+            // SAFETY: i, j < n, the length of every array
+            let ld = |a: &[Vec<f64>; 3], k: usize| unsafe {
+                [
+                    *a[0].get_unchecked(k),
+                    *a[1].get_unchecked(k),
+                    *a[2].get_unchecked(k),
+                ]
+            };
+            let (mut a, mut c) = (ld(&v, i), ld(&v, j));
+            let (mut s1, mut s2) = (ld(&s, i), ld(&s, j));
+            let v12 = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
+            let g = (v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2]).sqrt();
+            if g == 0.0 {
+                continue;
+            }
+            let e = sample_contact_direction(&mut rng, v12, g);
+            collide_rough(&mat, e, &mut a, &mut c, &mut s1, &mut s2);
+            for k in 0..3 {
+                unsafe {
+                    *v[k].get_unchecked_mut(i) = a[k];
+                    *v[k].get_unchecked_mut(j) = c[k];
+                    *s[k].get_unchecked_mut(i) = s1[k];
+                    *s[k].get_unchecked_mut(j) = s2[k];
+                }
+            }
+        }
+        done += chunk;
+        let e: f64 = v.iter().chain(s.iter()).flatten().map(|x| x * x).sum();
+        let f = (e0 / e).sqrt();
+        v.iter_mut()
+            .chain(s.iter_mut())
+            .flatten()
+            .for_each(|x| *x *= f);
+    }
+    let ns = 1e9 * t0.elapsed().as_secs_f64() / collisions as f64;
+    let e: f64 = v.iter().chain(s.iter()).flatten().map(|x| x * x).sum();
+    assert!(e.is_finite(), "the floor loop's gas stays finite");
+    std::hint::black_box((&v, &s));
+    ns
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,bmi1,bmi2,lzcnt,popcnt")]
+fn collision_floor_wide(n: usize, collisions: usize, seed: u64) -> f64 {
+    collision_floor_body(n, collisions, seed)
+}
+
+/// [`collision_floor_body`] in the instruction set the solver's block step runs.
+fn collision_floor(n: usize, collisions: usize, seed: u64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if dsmc::dsmc::wide_instructions() {
+        // SAFETY: the CPU has these features (that is what `wide_instructions` says)
+        return unsafe { collision_floor_wide(n, collisions, seed) };
+    }
+    collision_floor_body(n, collisions, seed)
+}
+
+/// Floor 2 of the aim: the memory traffic of re-drawing the blocks. A gas larger than L2 must
+/// bring every particle's `arrays` values into cache and write them back once per step (each
+/// step's blocks are new random samples of the gas); this is one plain contiguous copy of
+/// `arrays` arrays of `n` values from one buffer to another (no chunking, no computation), the
+/// cheapest form of that traffic. Nanoseconds per particle per step.
+fn copy_floor(n: usize, arrays: usize, reps: usize) -> f64 {
+    let src: Vec<Vec<f64>> = (0..arrays).map(|k| vec![k as f64 + 0.5; n]).collect();
+    let mut dst: Vec<Vec<f64>> = (0..arrays).map(|_| vec![0.0; n]).collect();
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let t0 = std::time::Instant::now();
+        for _ in 0..10 {
+            for (d, s) in dst.iter_mut().zip(&src) {
+                d.copy_from_slice(std::hint::black_box(s));
+            }
+            std::hint::black_box(&mut dst);
+        }
+        best = best.min(1e9 * t0.elapsed().as_secs_f64() / (10 * n) as f64);
+    }
+    best
+}
+
+/// The aim's floors, measured in this run, against its 66.7 ns per collision.
+fn floors(reps: usize, total: f64) {
+    println!(
+        "Floors of the aim (1.5e7 collisions/s = 66.7 ns per collision at N = 1e5), 1 thread, best of {reps}"
+    );
+    let c = (0..reps)
+        .map(|r| collision_floor(4096, total as usize / 4, 11 + r as u64))
+        .fold(f64::INFINITY, f64::min);
+    println!(
+        "{:>10} collision alone in L2 (N = 4096, every candidate accepted, no clock, no tracers): {c:.1} ns/collision",
+        ""
+    );
+    // one step has N/2 collisions (each particle collides about once per unit of dtau), so the
+    // per-particle traffic counts twice per collision
+    for (arrays, what) in [(6, "v, s"), (12, "v, s, x, p")] {
+        let p = copy_floor(100_000, arrays, 5 * reps);
+        println!(
+            "{:>10} block exchange at N = 1e5, {arrays} arrays ({what}) copied once: {:.1} ns/collision at one collision per particle per step",
+            "",
+            2.0 * p
+        );
+    }
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "QUICK");
     let total = if quick { 5e6 } else { 4e7 };
@@ -144,7 +272,7 @@ fn main() {
     println!(
         "Reference: bare collision loop (random pairs of the whole gas, every candidate accepted, rough spheres, no tracers, no observables), 1 thread"
     );
-    for &n in &[100_000usize, 10_000_000] {
+    for &n in &[10_000usize, 100_000, 10_000_000] {
         let rate = (0..reps)
             .map(|_| bare_loop(n, total as usize / 2))
             .fold(0.0, f64::max);
@@ -152,6 +280,10 @@ fn main() {
             "{n:>10} bare loop {rate:>14.3e} collisions/s {:>8.1} ns/collision",
             1e9 / rate
         );
+    }
+    floors(reps, total);
+    if std::env::args().any(|a| a == "FLOORS") {
+        return;
     }
     println!(
         "DSMC throughput, default scene (eps = beta = 0.9, q = 0.4, rotation + tracers), block 4096, dtau 1"

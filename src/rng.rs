@@ -36,3 +36,56 @@ pub fn stream(seed: u64, replica: u64, purpose: Purpose, step: u64, block: u64) 
     }
     Rng::seed_from_u64(h)
 }
+
+/// `k as f64` for `k < 2^52`, exactly, by placing `k` in the mantissa of `2^52` and subtracting
+/// it (both steps exact).
+///
+/// Why not `as f64`: in the AVX build the conversion instruction (`vcvtsi2sd`) merges its result
+/// into a register LLVM picks as if unused, but the collision loop writes it, so every random
+/// number waited for the previous collision's arithmetic (a false dependency that serialised
+/// consecutive collisions: 44 against 35 ns per collision in the floor loop of
+/// `benches/dsmc_throughput.rs`, same run). Integer and float bit operations carry no such
+/// dependency; the value is the same to the bit.
+#[inline(always)]
+pub fn exact_f64(k: u64) -> f64 {
+    debug_assert!(k < 1 << 52);
+    const TWO52: f64 = (1u64 << 52) as f64;
+    f64::from_bits(TWO52.to_bits() | k) - TWO52
+}
+
+/// `(w >> 11) * 2^-53`, uniform on `[0, 1)` in steps of `2^-53`, the same value to the bit as
+/// the usual `(w >> 11) as f64 * 2^-53`, without an integer-to-float instruction (see
+/// [`exact_f64`]): the top 52 bits as the mantissa of a number in `[1, 2)`, minus 1, plus the
+/// 53rd bit as `0` or `2^-53` (every step exact).
+#[inline(always)]
+pub fn unit_f64(w: u64) -> f64 {
+    let hi = f64::from_bits(1f64.to_bits() | (w >> 12)) - 1.0;
+    let lo = f64::from_bits(((w >> 11) & 1) * (1.0f64 / (1u64 << 53) as f64).to_bits());
+    hi + lo
+}
+
+#[cfg(test)]
+mod conversion_tests {
+    use super::*;
+    use rand::{Rng as _, SeedableRng};
+
+    #[test]
+    fn exact_conversions_equal_the_casts() {
+        let mut rng = Rng::seed_from_u64(5);
+        let edge = [0u64, 1, 2, (1 << 52) - 1, 1 << 51, 12345];
+        for k in edge
+            .into_iter()
+            .chain((0..100_000).map(|_| rng.next_u64() >> 12))
+        {
+            assert_eq!(exact_f64(k).to_bits(), (k as f64).to_bits(), "k = {k}");
+        }
+        let words = [0u64, u64::MAX, 1 << 11, 1 << 12, (1 << 11) - 1, 1 << 63];
+        for w in words
+            .into_iter()
+            .chain((0..100_000).map(|_| rng.next_u64()))
+        {
+            let want = (w >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+            assert_eq!(unit_f64(w).to_bits(), want.to_bits(), "w = {w:#x}");
+        }
+    }
+}

@@ -25,7 +25,7 @@
 
 use crate::model::{Material, collide_rough, collide_smooth, sample_contact_direction};
 use crate::observe::{BlockMoments, Sum};
-use crate::rng::Rng;
+use crate::rng::{Rng, exact_f64, unit_f64};
 use rand::{Rng as _, RngExt};
 use rand_distr::StandardNormal;
 
@@ -58,7 +58,7 @@ pub struct CollisionStats {
 
 #[inline(always)]
 fn uniform(rng: &mut Rng) -> f64 {
-    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    unit_f64(rng.next_u64())
 }
 
 /// Exactly uniform index below `n` from an `L`-bit field `bits` (Lemire 2019, for any field
@@ -119,7 +119,7 @@ fn candidate<const PACKED: bool>(rng: &mut Rng, g: usize) -> (usize, usize, u64)
 /// rejection method of Marsaglia & Tsang (2000) — about one normal and one uniform whatever `k`.
 #[inline]
 fn gamma_int(k: u32, rng: &mut Rng) -> f64 {
-    let d = k as f64 - 1.0 / 3.0;
+    let d = exact_f64(k as u64) - 1.0 / 3.0;
     let c = 1.0 / (9.0 * d).sqrt();
     loop {
         let x: f64 = rng.sample(StandardNormal);
@@ -266,7 +266,7 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const PACKED: bool>(
     // the next checkpoint, and its time (infinite once all are recorded)
     let ck_time = |n: usize| {
         if n <= checkpoints {
-            n as f64 * h
+            exact_f64(n as u64) * h
         } else {
             f64::INFINITY
         }
@@ -294,7 +294,7 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const PACKED: bool>(
             // Accept iff U gmax < |v12|. The field's lower end decides a rejection, its upper
             // end an acceptance; in between (rarely) the remaining bits V are drawn: the test
             // stays exact.
-            let lo = acc as f64 * unit;
+            let lo = exact_f64(acc) * unit;
             let accepted = if lo * lo >= gg {
                 false
             } else {

@@ -29,7 +29,6 @@ pub fn unit_orthonormal_pair(n: V3) -> (V3, V3) {
 /// `v12 . e <= 0` (pitfall 8: the tangential rule is odd in `e`).
 #[inline(always)]
 pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -> V3 {
-    const S: f64 = 1.0 / (1u64 << 31) as f64;
     // beyond 1e150, |g u - v12|^2 could overflow: the same direction from v12 / g (exactly the
     // unscaled arithmetic below that)
     let (v12, g) = if g > 1e150 {
@@ -37,11 +36,14 @@ pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -
     } else {
         (v12, g)
     };
+    const TWO: f64 = 2.0;
     loop {
         let (a, b) = loop {
             let w = rng.next_u64();
-            let a = (w >> 32) as f64 * S - 1.0;
-            let b = (w & 0xFFFF_FFFF) as f64 * S - 1.0;
+            // 32 bits as the mantissa's top of a number in [2, 4): 2 + k 2^-31, minus 3, is
+            // k 2^-31 - 1 exactly (no integer-to-float instruction: see `rng::exact_f64`)
+            let a = f64::from_bits(TWO.to_bits() | ((w >> 32) << 20)) - 3.0;
+            let b = f64::from_bits(TWO.to_bits() | ((w & 0xFFFF_FFFF) << 20)) - 3.0;
             if a * a + b * b < 1.0 {
                 break (a, b);
             }
