@@ -438,8 +438,10 @@ impl<const L: usize> TwoSum<L> {
     }
 }
 
-/// Lanes of the opening pass: particles `i` and `i + 1` side by side.
-const LANES: usize = 2;
+/// Lanes of the opening pass: particles `i .. i + 4` side by side (one AVX register; two SSE
+/// registers in the baseline build, the same arithmetic). Four lanes instead of two: the opening
+/// pass 25.5 -> 23.0 ns per collision at N = 1e5 (same-run A/B, best of 8).
+const LANES: usize = 4;
 type Lanes = [f64; LANES];
 
 #[inline(always)]
@@ -448,14 +450,14 @@ fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
 }
 
 /// Particles of the opening pass whose moment terms are summed plainly before the partial sums
-/// enter the compensated accumulators: `CHUNK / LANES = 32` terms per lane.
+/// enter the compensated accumulators: `CHUNK / LANES = 16` terms per lane.
 ///
 /// Error bound: a plain sum of `k` terms carries a rounding error of at most `(k - 1) u` times
 /// the sum of their magnitudes (`u = 2^-53`); the [`TwoSum`] additions that follow are
 /// error-free. So every block sum (and, with the compensated merge across blocks, every sum over
-/// the whole gas) is within `31 u < 3.5e-15` of the exact sum, relative to the sum of the
-/// magnitudes of its terms: `3.5e-15` relative for the positive moments (`v^2, v^4, ...`) and
-/// `3.5e-15 sum |v|` absolute for the momentum. The compensated sums of every term cost about
+/// the whole gas) is within `15 u < 1.7e-15` of the exact sum, relative to the sum of the
+/// magnitudes of its terms: `1.7e-15` relative for the positive moments (`v^2, v^4, ...`) and
+/// `1.7e-15 sum |v|` absolute for the momentum. The compensated sums of every term cost about
 /// four times as many instructions for a precision no observable can use.
 const CHUNK: usize = 64;
 

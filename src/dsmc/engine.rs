@@ -432,7 +432,7 @@ fn close_tracks(view: &mut BlockView<'_>, plan: &StepPlan, rep: &mut BlockReport
 }
 
 /// [`close_tracks`] for one kind of step (`SEG`: it closes a segment; `PREV`: after another
-/// one), two particles at a time side by side (independent sums, so they vectorise); returns
+/// one), four particles at a time side by side (independent sums, so they vectorise); returns
 /// `sum |d|^2` and `sum (|d|^2 + 2 d . p)`.
 #[inline(always)]
 fn close<const SEG: bool, const PREV: bool>(view: &mut BlockView<'_>, dt: f64) -> (f64, f64) {
@@ -449,14 +449,14 @@ fn close<const SEG: bool, const PREV: bool>(view: &mut BlockView<'_>, dt: f64) -
         // SAFETY: `i + CLOSE_LANES <= n`
         unsafe { close_group::<SEG, PREV, CLOSE_LANES>(&v, &mut x, &mut p, i, dt, &mut acc) };
     }
-    if full < n {
-        // SAFETY: `full + 1 = n` (one lane)
-        unsafe { close_group::<SEG, PREV, 1>(&v, &mut x, &mut p, full, dt, &mut acc) };
+    for i in full..n {
+        // SAFETY: `i + 1 <= n` (one lane)
+        unsafe { close_group::<SEG, PREV, 1>(&v, &mut x, &mut p, i, dt, &mut acc) };
     }
     (acc.0.iter().sum(), acc.1.iter().sum())
 }
 
-const CLOSE_LANES: usize = 2;
+const CLOSE_LANES: usize = 4;
 type CloseLanes = [f64; CLOSE_LANES];
 
 /// `M <= CLOSE_LANES` particles from `i` for [`close`]; lanes beyond `M` hold zeros, whose terms
@@ -1002,4 +1002,68 @@ struct BatchAcc {
     rot: [f64; 4],
     ln_t_loss: f64,
     x2_by_lag: Vec<(f64, f64)>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closing pass against a plain loop for every length up to three lane groups (the
+    /// lanes' tail once closed only one leftover particle: wrong when the lanes grew to 4).
+    #[test]
+    fn closing_pass_covers_every_particle() {
+        let dt = 0.375;
+        for n in 0..=3 * CLOSE_LANES + 1 {
+            let f = |k: usize, c: f64| -> Vec<f64> {
+                (0..n).map(|i| c + (i * 3 + k) as f64 * 0.25).collect()
+            };
+            let (v0, x0, p0): (Vec<_>, Vec<_>, Vec<_>) = (0..3)
+                .map(|k| (f(k, -1.0), f(k, 0.5), f(k, 2.0)))
+                .fold((vec![], vec![], vec![]), |mut a, (v, x, p)| {
+                    a.0.push(v);
+                    a.1.push(x);
+                    a.2.push(p);
+                    a
+                });
+            for (seg, prev) in [(false, false), (true, false), (true, true)] {
+                let (mut v, mut x, mut p) = (v0.clone(), x0.clone(), p0.clone());
+                let [v_0, v_1, v_2] = &mut v[..] else {
+                    unreachable!()
+                };
+                let [x_0, x_1, x_2] = &mut x[..] else {
+                    unreachable!()
+                };
+                let [p_0, p_1, p_2] = &mut p[..] else {
+                    unreachable!()
+                };
+                let mut view = BlockView {
+                    v: [v_0, v_1, v_2],
+                    s: [&mut [], &mut [], &mut []],
+                    x: [x_0, x_1, x_2],
+                    p: [p_0, p_1, p_2],
+                };
+                let (x2, q) = match (seg, prev) {
+                    (false, _) => close::<false, false>(&mut view, dt),
+                    (true, false) => close::<true, false>(&mut view, dt),
+                    (true, true) => close::<true, true>(&mut view, dt),
+                };
+                let (mut want_x2, mut want_q) = (0.0, 0.0);
+                for i in 0..n {
+                    let d: [f64; 3] = std::array::from_fn(|k| x0[k][i] + v0[k][i] * dt);
+                    let d2 = d.iter().map(|a| a * a).sum::<f64>();
+                    want_x2 += d2;
+                    if prev {
+                        want_q += d2 + 2.0 * (0..3).map(|k| d[k] * p0[k][i]).sum::<f64>();
+                    }
+                    for k in 0..3 {
+                        let (xw, pw) = if seg { (0.0, d[k]) } else { (d[k], p0[k][i]) };
+                        assert_eq!((x[k][i], p[k][i]), (xw, pw), "n {n}, particle {i}");
+                    }
+                }
+                let close_enough = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+                assert!(close_enough(x2, want_x2), "n {n}: {x2} vs {want_x2}");
+                assert!(close_enough(q, want_q), "n {n}: {q} vs {want_q}");
+            }
+        }
+    }
 }
