@@ -568,12 +568,91 @@ fn group<const SPIN: bool>(
     (v, s)
 }
 
-/// The opening pass of a step, one sweep of the block: the transform `v <- lambda (v - shift)`,
-/// `s <- lambda s`; the moments; the (half-)kick of standard deviation `kick.0` per component;
-/// and the majorant data for the collisions.
+/// The opening pass of a step, one sweep of the block in place: the transform
+/// `v <- lambda (v - shift)`, `s <- lambda s`; the moments; the (half-)kick of standard deviation
+/// `kick.0` per component; and the majorant data for the collisions.
 #[inline(always)]
 pub fn prepare_block<const SPIN: bool>(
     b: &mut BlockView<'_>,
+    lambda: f64,
+    shift: [f64; 3],
+    kick: Option<(f64, &mut Rng)>,
+) -> Prepared {
+    let n = b.len();
+    // SAFETY: one run, the block's own elements read where they are written
+    unsafe { prepare_runs::<SPIN>(b, 1, |_| (n, None), lambda, shift, kick) }
+}
+
+/// Base pointers of a block's velocity and spin arrays (`v0 v1 v2 s0 s1 s2`; the spin ones are
+/// those of empty slices without SPIN).
+#[inline(always)]
+fn block_ptrs<const SPIN: bool>(b: &mut BlockView<'_>) -> [*mut f64; 6] {
+    let [v0, v1, v2] = &mut b.v;
+    let [s0, s1, s2] = &mut b.s;
+    [v0, v1, v2, s0, s1, s2].map(|a| a.as_mut_ptr())
+}
+
+/// `M <= LANES` particles of a run from its element `i`: read from `src` at `i - at .. ` (`at`:
+/// where `src` points, in the block's slots, when it is the block itself; 0 otherwise),
+/// transformed, their moment terms added to `part`, written to the block's slots from `pos + i`.
+///
+/// # Safety
+/// `src` valid for reads of elements `at + i .. at + i + M`, `dst` for writes of
+/// `pos + i .. pos + i + M` (spins only with SPIN), either disjoint or the same elements.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+unsafe fn transform<const SPIN: bool, const M: usize>(
+    src: [*const f64; 6],
+    dst: [*mut f64; 6],
+    i: usize,
+    at: usize,
+    pos: usize,
+    part: &mut Partial,
+    lambda: f64,
+    shift: [f64; 3],
+) {
+    let ld = |a: *const f64| -> Lanes {
+        lanes(|l| {
+            if l < M {
+                unsafe { *a.add(at + i + l) }
+            } else {
+                0.0
+            }
+        })
+    };
+    let v = [ld(src[0]), ld(src[1]), ld(src[2])];
+    let s = if SPIN {
+        [ld(src[3]), ld(src[4]), ld(src[5])]
+    } else {
+        [[0.0; LANES]; 3]
+    };
+    let (v, s) = group::<SPIN>(part, v, s, M, lambda, shift);
+    for k in 0..3 {
+        for l in 0..M {
+            unsafe {
+                *dst[k].add(pos + i + l) = v[k][l];
+                if SPIN {
+                    *dst[3 + k].add(pos + i + l) = s[k][l];
+                }
+            }
+        }
+    }
+}
+
+/// [`prepare_block`] reading the block's velocities and spins from elsewhere: the block is the
+/// concatenation of `runs` runs, run `k` being `run(k) = (len, pointers)`, `len` particles read
+/// from `pointers` (`v0 v1 v2 s0 s1 s2`; `None`: the block's own slots, in place) and written,
+/// transformed, to the block's next `len` slots. Fused into the exchange between blocks, the transform and the moments are computed on
+/// the values while they stream in from memory, instead of in a second sweep over the block.
+///
+/// # Safety
+/// The runs' lengths must add up to the block's length; each run's pointers must be valid for
+/// reads of `len` elements (the spin ones only with SPIN) and not overlap the block's arrays.
+#[inline(always)]
+pub unsafe fn prepare_runs<const SPIN: bool>(
+    b: &mut BlockView<'_>,
+    runs: usize,
+    run: impl Fn(usize) -> (usize, Option<[*const f64; 6]>),
     lambda: f64,
     shift: [f64; 3],
     kick: Option<(f64, &mut Rng)>,
@@ -582,71 +661,41 @@ pub fn prepare_block<const SPIN: bool>(
     let mut acc = MomentAcc::default();
     let mut kick = kick;
     let n = b.len();
+    assert!(b.v.iter().all(|a| a.len() == n));
+    assert!(!SPIN || b.s.iter().all(|a| a.len() == n));
+    let dst = block_ptrs::<SPIN>(b);
+    let mut vmax2 = 0.0f64;
+    let mut pos = 0;
+    for r in 0..runs {
+        let (len, src) = run(r);
+        assert!(pos + len <= n, "the runs overfill the block");
+        // in place: read through the same pointers that write (offset like the writes)
+        let (src, at) = match src {
+            Some(src) => (src, 0),
+            None => (dst.map(|a| a as *const f64), pos),
+        };
+        let mut c0 = 0;
+        while c0 < len {
+            let c1 = (c0 + CHUNK).min(len);
+            let mut part = Partial::default();
+            let full = c1 - (c1 - c0) % LANES;
+            // SAFETY (of both): the caller's contract for `src`; `pos + len <= n`, the length
+            // of the block's arrays (asserted); spins only with SPIN
+            for i in (c0..full).step_by(LANES) {
+                unsafe { transform::<SPIN, LANES>(src, dst, i, at, pos, &mut part, lambda, shift) };
+            }
+            for i in full..c1 {
+                unsafe { transform::<SPIN, 1>(src, dst, i, at, pos, &mut part, lambda, shift) };
+            }
+            acc.add(&part, SPIN);
+            vmax2 = part.vmax2.iter().fold(vmax2, |a, &x| a.max(x));
+            c0 = c1;
+        }
+        pos += len;
+    }
+    assert_eq!(pos, n, "the runs must fill the block");
     let [vx, vy, vz] = &mut b.v;
     let vv = [&mut vx[..n], &mut vy[..n], &mut vz[..n]];
-    let ss = if SPIN {
-        let [sx, sy, sz] = &mut b.s;
-        [&mut sx[..n], &mut sy[..n], &mut sz[..n]]
-    } else {
-        [&mut [][..], &mut [][..], &mut [][..]]
-    };
-    let mut vmax2 = 0.0f64;
-    let mut c0 = 0;
-    while c0 < n {
-        let c1 = (c0 + CHUNK).min(n);
-        let mut part = Partial::default();
-        let full = c1 - (c1 - c0) % LANES;
-        let mut i0 = c0;
-        while i0 < full {
-            // SAFETY: `i0 + LANES <= full <= n`, the length of every slice here (spins: with SPIN).
-            let load = |a: &[f64]| -> Lanes {
-                unsafe {
-                    a.get_unchecked(i0..i0 + LANES)
-                        .try_into()
-                        .unwrap_unchecked()
-                }
-            };
-            let v = [load(vv[0]), load(vv[1]), load(vv[2])];
-            let s = if SPIN {
-                [load(ss[0]), load(ss[1]), load(ss[2])]
-            } else {
-                [[0.0; LANES]; 3]
-            };
-            let (v, s) = group::<SPIN>(&mut part, v, s, LANES, lambda, shift);
-            for k in 0..3 {
-                unsafe {
-                    vv[k]
-                        .get_unchecked_mut(i0..i0 + LANES)
-                        .copy_from_slice(&v[k]);
-                    if SPIN {
-                        ss[k]
-                            .get_unchecked_mut(i0..i0 + LANES)
-                            .copy_from_slice(&s[k]);
-                    }
-                }
-            }
-            i0 += LANES;
-        }
-        for i in full..c1 {
-            let pad = |a: &[f64]| -> Lanes { lanes(|l| if l == 0 { a[i] } else { 0.0 }) };
-            let v = [pad(vv[0]), pad(vv[1]), pad(vv[2])];
-            let s = if SPIN {
-                [pad(ss[0]), pad(ss[1]), pad(ss[2])]
-            } else {
-                [[0.0; LANES]; 3]
-            };
-            let (v, s) = group::<SPIN>(&mut part, v, s, 1, lambda, shift);
-            for k in 0..3 {
-                vv[k][i] = v[k][0];
-                if SPIN {
-                    ss[k][i] = s[k][0];
-                }
-            }
-        }
-        acc.add(&part, SPIN);
-        vmax2 = part.vmax2.iter().fold(vmax2, |a, &x| a.max(x));
-        c0 = c1;
-    }
     p.moments = acc.moments(n);
     if let Some((sd, rng)) = kick.as_mut() {
         // the kick comes after the moments; the collisions start from the kicked state

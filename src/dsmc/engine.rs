@@ -5,7 +5,9 @@
 //! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
 //! displacement of PHYSICS.md is `X~ = X 2 sqrt(2/pi)` (because `v_T tau_c` is constant).
 
-use super::block::{BlockStart, BlockView, CollisionStats, collide_block, prepare_block};
+use super::block::{
+    BlockStart, BlockView, CollisionStats, collide_block, prepare_block, prepare_runs,
+};
 use crate::gas::Gas;
 use crate::model::Material;
 use crate::observe::{
@@ -272,8 +274,11 @@ fn open_block<const SPIN: bool, const TRACK: bool>(
         src,
         plan,
     } = *job;
+    // the fault injection (tests of the non-finite guard) writes into the gathered block
+    let fault = cfg.fault_nan_step == Some(plan.step) && b == 0 && !view.is_empty();
+    let fused = src.filter(|_| !fault);
     if let Some((a, lay, offsets)) = src {
-        gather(a, lay, offsets, b, view, plan);
+        gather(a, lay, offsets, b, view, plan, fused.is_none());
     }
     let mut rep = BlockReport::default();
     if TRACK && plan.reset_tracks {
@@ -284,15 +289,45 @@ fn open_block<const SPIN: bool, const TRACK: bool>(
     }
     let mut noise = (plan.kick_sd > 0.0)
         .then(|| stream(cfg.seed, replica, Purpose::Noise, plan.step, b as u64));
-    if cfg.fault_nan_step == Some(plan.step) && b == 0 && !view.is_empty() {
+    if fault {
         view.v[0][0] = f64::NAN;
     }
-    let prep = prepare_block::<SPIN>(
-        view,
-        plan.lambda,
-        plan.shift,
-        noise.as_mut().map(|r| (plan.kick_sd, r)),
-    );
+    let kick = noise.as_mut().map(|r| (plan.kick_sd, r));
+    let prep = match fused {
+        Some((a, lay, offsets)) => {
+            let (k, len) = (offsets.len(), view.len());
+            // the runs of `gather`: chunk `j` from block `(b + offsets[j]) mod m`, then the
+            // long block's extra particle from its own place
+            let run = |j: usize| {
+                let (sb, lo, n) = if j < k {
+                    let (lo, hi) = (j * lay.base / k, (j + 1) * lay.base / k);
+                    ((b + offsets[j]) % lay.m, lo, hi - lo)
+                } else {
+                    (b, lay.base, 1)
+                };
+                let at = lay.start(sb) + lo;
+                let [v0, v1, v2] = &a.v;
+                let [s0, s1, s2] = &a.s;
+                // wrapping: the spin arrays are empty without SPIN (never read then)
+                let ptrs = [v0, v1, v2, s0, s1, s2].map(|x| x.as_ptr().wrapping_add(at));
+                (n, Some(ptrs))
+            };
+            // SAFETY: the runs fill the block (`k` chunks of `base` particles, and the extra
+            // one when the block is long) and read inside the old gas, a separate allocation
+            // (with SPIN its spin arrays hold the gas)
+            unsafe {
+                prepare_runs::<SPIN>(
+                    view,
+                    k + (len > lay.base) as usize,
+                    run,
+                    plan.lambda,
+                    plan.shift,
+                    kick,
+                )
+            }
+        }
+        None => prepare_block::<SPIN>(view, plan.lambda, plan.shift, kick),
+    };
     rep.moments = prep.moments;
     rep.kick = prep.kick;
     Opened {
@@ -516,7 +551,9 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
 }
 
 /// Fills block `b` of the new layout: chunk `j` comes from block `(b + offsets[j]) mod m` of the
-/// old one; the extra particle of a long block stays where it is.
+/// old one; the extra particle of a long block stays where it is. Velocities and spins only
+/// when `velocities` (otherwise the opening pass reads them from the old gas itself,
+/// [`prepare_runs`]).
 ///
 /// Memory traffic is what limits large gases here, so arrays whose content is known are not
 /// copied: `x` is 0 after a step that closed an MSD segment (and, like `p`, is cleared anyway
@@ -529,6 +566,7 @@ fn gather(
     b: usize,
     view: &mut BlockView<'_>,
     plan: &StepPlan,
+    velocities: bool,
 ) {
     let k = offsets.len();
     let copy = |dst: &mut [f64], srcv: &[f64]| {
@@ -546,8 +584,10 @@ fn gather(
         }
     };
     for c in 0..3 {
-        copy(view.v[c], &a.v[c]);
-        copy(view.s[c], &a.s[c]);
+        if velocities {
+            copy(view.v[c], &a.v[c]);
+            copy(view.s[c], &a.s[c]);
+        }
         if plan.reset_tracks {
             continue;
         }
@@ -1007,6 +1047,101 @@ struct BatchAcc {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The opening pass fused into the exchange between blocks gives the blocks the same
+    /// contents, to the bit, as the exchange followed by the in-place pass, and the same moments
+    /// up to the rounding of their sums (grouped differently), for layouts with and without a
+    /// long block's extra particle, chunks that do not divide the blocks, and without spins.
+    #[test]
+    fn fused_opening_matches_gather_then_transform() {
+        use rand::SeedableRng;
+        for (n, block, chunks, spin) in [
+            (10_001, 4096, 16, true),
+            (12_290, 4096, 5, true),
+            (9_002, 3000, 7, false),
+        ] {
+            let mut rng = Rng::seed_from_u64(n as u64);
+            let mut a = Gas::new(n, spin, true);
+            for arr in a.v.iter_mut().chain(a.s.iter_mut()).chain(a.x.iter_mut()) {
+                arr.iter_mut().for_each(|x| *x = rng.random::<f64>() - 0.3);
+            }
+            for arr in a.p.iter_mut() {
+                arr.iter_mut().for_each(|x| *x = rng.random::<f64>());
+            }
+            let mat = Material::new(0.9, if spin { 0.9 } else { -1.0 }, 0.4).unwrap();
+            let mut cfg = DsmcConfig::defaults(mat, n);
+            (cfg.spin, cfg.block_size, cfg.chunks) = (spin, block, chunks);
+            let lay = Layout::new(n, block);
+            assert!(lay.m > 1 && lay.rem > 0, "the layout has a long block");
+            let offsets: Vec<usize> = (0..chunks).map(|_| rng.random_range(0..lay.m)).collect();
+            let plan = StepPlan {
+                step: 3,
+                dt: 0.1,
+                lambda: 1.25,
+                shift: [0.1, -0.2, 0.05],
+                kick_sd: 0.0,
+                reset_tracks: false,
+                x_zero: false,
+                segment_end: false,
+                with_prev: false,
+            };
+            let job = Job {
+                cfg: &cfg,
+                replica: 0,
+                src: Some((&a, &lay, &offsets)),
+                plan: &plan,
+            };
+            let (mut fused, mut plain) = (Gas::new(n, spin, true), Gas::new(n, spin, true));
+            let opened: Vec<Opened> = views(&mut fused, &lay)
+                .iter_mut()
+                .enumerate()
+                .map(|(b, view)| {
+                    if spin {
+                        open_block::<true, true>(&job, b, view)
+                    } else {
+                        open_block::<false, true>(&job, b, view)
+                    }
+                })
+                .collect();
+            let prepared: Vec<_> = views(&mut plain, &lay)
+                .iter_mut()
+                .enumerate()
+                .map(|(b, view)| {
+                    gather(&a, &lay, &offsets, b, view, &plan, true);
+                    if spin {
+                        prepare_block::<true>(view, plan.lambda, plan.shift, None)
+                    } else {
+                        prepare_block::<false>(view, plan.lambda, plan.shift, None)
+                    }
+                })
+                .collect();
+            for k in 0..3 {
+                for (f, g) in [
+                    (&fused.v[k], &plain.v[k]),
+                    (&fused.s[k], &plain.s[k]),
+                    (&fused.x[k], &plain.x[k]),
+                    (&fused.p[k], &plain.p[k]),
+                ] {
+                    assert!(f.iter().zip(g).all(|(x, y)| x.to_bits() == y.to_bits()));
+                }
+            }
+            for (o, p) in opened.iter().zip(&prepared) {
+                let (m, w) = (&o.rep.moments, &p.moments);
+                assert_eq!(m.n, w.n);
+                assert_eq!(o.start.vmax2.to_bits(), p.start.vmax2.to_bits());
+                let sums = |m: &BlockMoments| {
+                    [
+                        m.v[0], m.v[1], m.v[2], m.v2, m.v4, m.s2, m.s4, m.v2s2, m.vs2,
+                    ]
+                    .map(|s| s.value())
+                };
+                // the sums' rounding bound (block.rs, CHUNK): 1.7e-15 of the sum of magnitudes
+                for (x, y) in sums(m).into_iter().zip(sums(w)) {
+                    assert!((x - y).abs() <= 1e-14 * (1.0 + y.abs()), "{x} vs {y}");
+                }
+            }
+        }
+    }
 
     /// The closing pass against a plain loop for every length up to three lane groups (the
     /// lanes' tail once closed only one leftover particle: wrong when the lanes grew to 4).
