@@ -140,8 +140,10 @@ fn bare_loop(n: usize, collisions: usize) -> f64 {
 /// Floor 1 of the aim: the collision alone on data in L2 cache. `n` rough spheres (a gas of one
 /// block's size, so every access hits L2), random pairs by one multiply-shift per index (the
 /// cheapest draw: not exactly uniform, which only makes the floor lower), every candidate
-/// accepted, the solver's own contact sampler and collision rule; nothing else. Whatever the
-/// solver does per collision includes this work. Nanoseconds per collision.
+/// accepted, the solver's own contact sampler and collision rule; besides, only the bare loop's
+/// rescaling sweep every 5 n collisions (one multiply-add per collision; pairs at relative rest,
+/// a null event, count as collisions). Whatever the solver does per collision includes this
+/// work. Nanoseconds per collision.
 #[inline(always)]
 fn collision_floor_body(n: usize, collisions: usize, seed: u64) -> f64 {
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();

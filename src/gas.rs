@@ -44,6 +44,12 @@ impl Gas {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+    /// Whether every array has the length of `n` particles with (without) spins and tracking,
+    /// as the stepping reads them: `n` for velocities, and `n` or 0 for the rest.
+    pub fn is_shaped(&self, n: usize, spin: bool, track: bool) -> bool {
+        let all = |a: &[Vec<f64>; 3], on: bool| a.iter().all(|x| x.len() == if on { n } else { 0 });
+        all(&self.v, true) && all(&self.s, spin) && all(&self.x, track) && all(&self.p, track)
+    }
     pub fn has_spin(&self) -> bool {
         !self.s[0].is_empty()
     }

@@ -453,7 +453,11 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
         t.plan = Some(plan);
     }
     if let Some(reps) = &resume
-        && (reps.len() != scene.replicas || reps.iter().any(|r| !r.matches(scene.particles)))
+        && (reps.len() != scene.replicas || {
+            let eff = scene.effects();
+            reps.iter()
+                .any(|r| !r.matches(scene.particles, eff.rotation, eff.tracers))
+        })
     {
         eprintln!(
             "dsmc: bad input: flag --resume: the checkpoint's replicas do not match its scene"

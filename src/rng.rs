@@ -45,7 +45,8 @@ pub fn stream(seed: u64, replica: u64, purpose: Purpose, step: u64, block: u64) 
 /// number waited for the previous collision's arithmetic (a false dependency that serialised
 /// consecutive collisions: 44 against 35 ns per collision in the floor loop of
 /// `benches/dsmc_throughput.rs`, same run). Integer and float bit operations carry no such
-/// dependency; the value is the same to the bit.
+/// dependency; the value is the same to the bit. (rand's own conversions remain in the rare
+/// paths of its normal sampler, the ziggurat's wedge and tail.)
 #[inline(always)]
 pub fn exact_f64(k: u64) -> f64 {
     debug_assert!(k < 1 << 52);
@@ -62,6 +63,16 @@ pub fn unit_f64(w: u64) -> f64 {
     let hi = f64::from_bits(1f64.to_bits() | (w >> 12)) - 1.0;
     let lo = f64::from_bits(((w >> 11) & 1) * (1.0f64 / (1u64 << 53) as f64).to_bits());
     hi + lo
+}
+
+/// `k 2^-31 - 1` for a 32-bit `k` (a coordinate uniform on `[-1, 1)` in steps of `2^-31`), the
+/// same value to the bit as `k as f64 * 2^-31 - 1.0`, without an integer-to-float instruction
+/// (see [`exact_f64`]): `k` as the top of the mantissa of a number in `[2, 4)`, `2 + k 2^-31`,
+/// minus 3 (exact: both lie in `[1, 4)`, Sterbenz).
+#[inline(always)]
+pub fn disc_coordinate(k: u64) -> f64 {
+    debug_assert!(k < 1 << 32);
+    f64::from_bits(2f64.to_bits() | (k << 20)) - 3.0
 }
 
 #[cfg(test)]
@@ -86,6 +97,21 @@ mod conversion_tests {
         {
             let want = (w >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
             assert_eq!(unit_f64(w).to_bits(), want.to_bits(), "w = {w:#x}");
+        }
+        let edge = [
+            0u64,
+            1,
+            (1 << 31) - 1,
+            1 << 31,
+            (1 << 31) + 1,
+            (1 << 32) - 1,
+        ];
+        for k in edge
+            .into_iter()
+            .chain((0..100_000).map(|_| rng.next_u64() >> 32))
+        {
+            let want = k as f64 * (1.0 / (1u64 << 31) as f64) - 1.0;
+            assert_eq!(disc_coordinate(k).to_bits(), want.to_bits(), "k = {k}");
         }
     }
 }

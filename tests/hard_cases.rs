@@ -243,22 +243,25 @@ fn far_from_equilibrium_starts_never_exceed_the_majorant() {
 #[test]
 fn a_non_finite_value_stops_the_run_naming_step_and_quantity_and_keeps_what_was_measured() {
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
-    let cfg = DsmcConfig {
-        transient: 5.0,
-        window: 100.0,
-        fault_nan_step: Some(40),
-        ..DsmcConfig::defaults(mat, 5000)
-    };
-    let recs = run_replicas(&cfg, 1, &Control::default());
-    let why = recs[0].incomplete.clone().expect("marked incomplete");
-    println!("{why}");
-    assert!(
-        why.contains("step 40") && why.contains("velocities"),
-        "{why}"
-    );
-    assert!(
-        !recs[0].batches.is_empty(),
-        "batches before the fault are kept"
-    );
-    assert!(recs[0].batches.iter().all(|b| b.a20.is_finite()));
+    // one block (opened in place), and two and three (opened by the exchange between blocks)
+    for n in [5000, 10_001, 12_290] {
+        let cfg = DsmcConfig {
+            transient: 5.0,
+            window: 100.0,
+            fault_nan_step: Some(40),
+            ..DsmcConfig::defaults(mat, n)
+        };
+        let recs = run_replicas(&cfg, 1, &Control::default());
+        let why = recs[0].incomplete.clone().expect("marked incomplete");
+        println!("N = {n}: {why}");
+        assert!(
+            why.contains("step 40") && why.contains("velocities"),
+            "{why}"
+        );
+        assert!(
+            !recs[0].batches.is_empty(),
+            "batches before the fault are kept"
+        );
+        assert!(recs[0].batches.iter().all(|b| b.a20.is_finite()));
+    }
 }

@@ -103,3 +103,49 @@ fn a_huge_relative_speed_still_gives_a_unit_contact_direction() {
         assert!(v12[0] * e[0] + v12[1] * e[1] + v12[2] * e[2] <= 0.0);
     }
 }
+
+/// A replica state whose arrays do not have its scene's shape (a corrupt checkpoint: postcard
+/// decodes every array with its own length) passed the resume check, which looked at one
+/// array only; since the opening pass reads the old gas through unchecked pointers, it then
+/// read out of bounds. Now the check looks at every array, and stepping such a state stops
+/// with a panic before any read.
+fn corrupt(field: &str, k: usize, value: serde_json::Value) -> (dsmc::dsmc::DsmcConfig, Replica) {
+    let mat = Material::new(0.9, 0.9, 0.4).unwrap();
+    // several blocks, so that the exchange (the unchecked reads) runs
+    let cfg = dsmc::dsmc::DsmcConfig {
+        transient: 1.0,
+        window: 4.0,
+        batch: 1.0,
+        ..dsmc::dsmc::DsmcConfig::defaults(mat, 20_000)
+    };
+    let r = Replica::new(&cfg, 0);
+    assert!(r.matches(cfg.particles, cfg.spin, cfg.track));
+    let mut j = serde_json::to_value(&r).unwrap();
+    j["gas"][field][k] = value;
+    (cfg, serde_json::from_value(j).unwrap())
+}
+
+use dsmc::dsmc::{Control, Replica};
+
+#[test]
+fn a_state_with_a_short_array_fails_the_resume_check() {
+    for (field, k) in [("v", 2), ("s", 0), ("x", 1), ("p", 2)] {
+        let (cfg, r) = corrupt(field, k, serde_json::json!([0.5]));
+        assert!(
+            !r.matches(cfg.particles, cfg.spin, cfg.track),
+            "{field}[{k}]"
+        );
+    }
+    let (cfg, r) = corrupt("s", 1, serde_json::json!([]));
+    assert!(
+        !r.matches(cfg.particles, cfg.spin, cfg.track),
+        "an empty spin array"
+    );
+}
+
+#[test]
+#[should_panic(expected = "does not have the shape of its configuration")]
+fn stepping_a_state_with_a_short_array_stops_before_reading_it() {
+    let (cfg, mut r) = corrupt("v", 2, serde_json::json!([0.5]));
+    r.advance(&cfg, &Control::default(), 1);
+}

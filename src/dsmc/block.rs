@@ -442,6 +442,8 @@ impl<const L: usize> TwoSum<L> {
 /// registers in the baseline build, the same arithmetic). Four lanes instead of two: the opening
 /// pass 25.5 -> 23.0 ns per collision at N = 1e5 (same-run A/B, best of 8).
 const LANES: usize = 4;
+// the tail of a chunk is handled as one group of 1, 2 or 3 lanes (`prepare_runs`)
+const _: () = assert!(LANES == 4);
 type Lanes = [f64; LANES];
 
 #[inline(always)]
@@ -592,9 +594,9 @@ fn block_ptrs<const SPIN: bool>(b: &mut BlockView<'_>) -> [*mut f64; 6] {
     [v0, v1, v2, s0, s1, s2].map(|a| a.as_mut_ptr())
 }
 
-/// `M <= LANES` particles of a run from its element `i`: read from `src` at `i - at .. ` (`at`:
-/// where `src` points, in the block's slots, when it is the block itself; 0 otherwise),
-/// transformed, their moment terms added to `part`, written to the block's slots from `pos + i`.
+/// `M <= LANES` particles of a run from its element `i`: read from `src` at `at + i ..` (`at`:
+/// the run's offset in the block when `src` is the block's own base, else 0), transformed,
+/// their moment terms added to `part`, written to the block's slots from `pos + i`.
 ///
 /// # Safety
 /// `src` valid for reads of elements `at + i .. at + i + M`, `dst` for writes of
@@ -642,8 +644,9 @@ unsafe fn transform<const SPIN: bool, const M: usize>(
 /// [`prepare_block`] reading the block's velocities and spins from elsewhere: the block is the
 /// concatenation of `runs` runs, run `k` being `run(k) = (len, pointers)`, `len` particles read
 /// from `pointers` (`v0 v1 v2 s0 s1 s2`; `None`: the block's own slots, in place) and written,
-/// transformed, to the block's next `len` slots. Fused into the exchange between blocks, the transform and the moments are computed on
-/// the values while they stream in from memory, instead of in a second sweep over the block.
+/// transformed, to the block's next `len` slots. Fused into the exchange between blocks, the
+/// transform and the moments are computed on the values while they stream in from memory,
+/// instead of in a second sweep over the block.
 ///
 /// # Safety
 /// The runs' lengths must add up to the block's length; each run's pointers must be valid for
@@ -679,13 +682,19 @@ pub unsafe fn prepare_runs<const SPIN: bool>(
             let c1 = (c0 + CHUNK).min(len);
             let mut part = Partial::default();
             let full = c1 - (c1 - c0) % LANES;
-            // SAFETY (of both): the caller's contract for `src`; `pos + len <= n`, the length
+            // SAFETY (of every `transform` below): the caller's contract for `src`; `pos + len <= n`, the length
             // of the block's arrays (asserted); spins only with SPIN
             for i in (c0..full).step_by(LANES) {
                 unsafe { transform::<SPIN, LANES>(src, dst, i, at, pos, &mut part, lambda, shift) };
             }
-            for i in full..c1 {
-                unsafe { transform::<SPIN, 1>(src, dst, i, at, pos, &mut part, lambda, shift) };
+            // the chunk's last `c1 - full < LANES` particles as one group, so that no lane sums
+            // more than `CHUNK / LANES` terms (the error bound of CHUNK)
+            let (i, pt) = (full, &mut part);
+            match c1 - full {
+                0 => {}
+                1 => unsafe { transform::<SPIN, 1>(src, dst, i, at, pos, pt, lambda, shift) },
+                2 => unsafe { transform::<SPIN, 2>(src, dst, i, at, pos, pt, lambda, shift) },
+                _ => unsafe { transform::<SPIN, 3>(src, dst, i, at, pos, pt, lambda, shift) },
             }
             acc.add(&part, SPIN);
             vmax2 = part.vmax2.iter().fold(vmax2, |a, &x| a.max(x));

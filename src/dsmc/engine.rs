@@ -737,9 +737,11 @@ impl Replica {
         &self.rec
     }
 
-    /// Whether this state holds `particles` particles (a check of a checkpoint against its scene).
-    pub fn matches(&self, particles: usize) -> bool {
-        self.gas.len() == particles
+    /// Whether this state holds `particles` particles with (without) spin and tracking arrays,
+    /// every array of full length (a check of a checkpoint against its scene: the stepping
+    /// reads the arrays unchecked).
+    pub fn matches(&self, particles: usize, spin: bool, track: bool) -> bool {
+        self.gas.is_shaped(particles, spin, track)
     }
 
     /// Collisions performed so far.
@@ -784,6 +786,12 @@ impl Replica {
     ) {
         let n = cfg.particles;
         let nf = n as f64;
+        // the opening pass reads the old gas through unchecked pointers: a state of another
+        // shape (a corrupt checkpoint that bypassed `matches`) must stop here, not be read
+        assert!(
+            self.gas.is_shaped(n, SPIN, TRACK),
+            "replica state does not have the shape of its configuration (see Replica::matches)"
+        );
         let lay = Layout::new(n, cfg.block_size);
         let sc = &self.scratch;
         if lay.m > 1 && (sc.len() != n || sc.has_spin() != SPIN || sc.is_tracked() != TRACK) {
@@ -1135,7 +1143,9 @@ mod tests {
                     ]
                     .map(|s| s.value())
                 };
-                // the sums' rounding bound (block.rs, CHUNK): 1.7e-15 of the sum of magnitudes
+                // the sums differ by their rounding only (block.rs, CHUNK: 1.7e-15 of the sum
+                // of the terms' magnitudes, which is of order 1 to 10 per term here); a lost or
+                // doubled particle would move them by order 1
                 for (x, y) in sums(m).into_iter().zip(sums(w)) {
                     assert!((x - y).abs() <= 1e-14 * (1.0 + y.abs()), "{x} vs {y}");
                 }

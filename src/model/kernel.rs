@@ -2,6 +2,7 @@
 //! proportional to `|v12 . e|` on the approaching hemisphere `v12 . e < 0`.
 
 use super::vec3::{V3, scale};
+use crate::rng::disc_coordinate;
 use rand::Rng;
 
 /// Two unit vectors `a, b` completing the unit vector `n` to an orthonormal basis (Frisvad's
@@ -36,14 +37,11 @@ pub fn sample_contact_direction<R: Rng + ?Sized>(rng: &mut R, v12: V3, g: f64) -
     } else {
         (v12, g)
     };
-    const TWO: f64 = 2.0;
     loop {
         let (a, b) = loop {
             let w = rng.next_u64();
-            // 32 bits as the mantissa's top of a number in [2, 4): 2 + k 2^-31, minus 3, is
-            // k 2^-31 - 1 exactly (no integer-to-float instruction: see `rng::exact_f64`)
-            let a = f64::from_bits(TWO.to_bits() | ((w >> 32) << 20)) - 3.0;
-            let b = f64::from_bits(TWO.to_bits() | ((w & 0xFFFF_FFFF) << 20)) - 3.0;
+            let a = disc_coordinate(w >> 32);
+            let b = disc_coordinate(w & 0xFFFF_FFFF);
             if a * a + b * b < 1.0 {
                 break (a, b);
             }
