@@ -74,41 +74,60 @@ fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64, rep
     best.unwrap()
 }
 
-/// The issue's reference: a bare collision loop on `n` rough spheres (struct-of-arrays
-/// velocities and spins), random pairs of the whole gas, every candidate accepted (no majorant,
-/// no clock, no tracers, no observables), the same contact sampler and collision rule; one
-/// thread. Collisions per second (the rescaling every 10 collisions per particle included).
-fn bare_loop(n: usize, collisions: usize) -> f64 {
+/// A bare collision loop on `n` rough spheres (struct-of-arrays velocities and spins), random
+/// pairs of the whole gas, every candidate accepted (no majorant, no clock, no tracers, no
+/// observables), the solver's own contact sampler and collision rule; one thread. The gas is
+/// rescaled to its starting energy every 10 collisions per particle (5 n collisions; timed with
+/// the loop: about one multiply-add per collision), so that it never cools onto its centre of mass, where
+/// g = 0; pairs at relative rest, a null event, count as collisions. Nanoseconds per collision.
+///
+/// `FAST`: pairs by one multiply-shift per index of one random word (the cheapest draw; not
+/// exactly uniform, which only makes a floor lower) and unchecked indexing; otherwise rand's
+/// exact `random_range` and checked indexing (the issue's reference as it stands).
+#[inline(always)]
+fn rough_loop<const FAST: bool>(n: usize, collisions: usize, seed: u64) -> f64 {
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
-    let mut rng = dsmc::rng::Rng::seed_from_u64(7);
+    let mut rng = dsmc::rng::Rng::seed_from_u64(seed);
     let mut v: [Vec<f64>; 3] =
         std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
     let mut s: [Vec<f64>; 3] =
         std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
-    // zero mean velocity, and the gas rescaled to its starting energy every 10 collisions per
-    // particle, so that it never cools onto its centre of mass (where g = 0 gives NaN)
     for a in v.iter_mut() {
         let m = a.iter().sum::<f64>() / n as f64;
         a.iter_mut().for_each(|x| *x -= m);
     }
     let energy = |v: &[Vec<f64>; 3], s: &[Vec<f64>; 3]| -> f64 {
-        v.iter()
-            .chain(s.iter())
-            .flat_map(|a| a.iter())
-            .map(|x| x * x)
-            .sum()
+        v.iter().chain(s.iter()).flatten().map(|x| x * x).sum()
     };
     let e0 = energy(&v, &s);
+    let (n1, n2) = (n as u64, n as u64 - 1);
     let t0 = std::time::Instant::now();
     let mut done = 0;
     while done < collisions {
         let chunk = (5 * n).min(collisions - done);
         for _ in 0..chunk {
-            let i = rng.random_range(0..n);
-            let mut j = rng.random_range(0..n - 1);
+            let (i, mut j) = if FAST {
+                let r = rng.next_u64();
+                (
+                    (((r >> 32) * n1) >> 32) as usize,
+                    (((r & 0xFFFF_FFFF) * n2) >> 32) as usize,
+                )
+            } else {
+                (rng.random_range(0..n), rng.random_range(0..n - 1))
+            };
             j += (j >= i) as usize;
-            let (mut a, mut c) = ([v[0][i], v[1][i], v[2][i]], [v[0][j], v[1][j], v[2][j]]);
-            let (mut s1, mut s2) = ([s[0][i], s[1][i], s[2][i]], [s[0][j], s[1][j], s[2][j]]);
+            // SAFETY (FAST): i, j < n, the length of every array
+            let ld = |a: &[Vec<f64>; 3], k: usize| -> [f64; 3] {
+                std::array::from_fn(|c| {
+                    if FAST {
+                        unsafe { *a[c].get_unchecked(k) }
+                    } else {
+                        a[c][k]
+                    }
+                })
+            };
+            let (mut a, mut c) = (ld(&v, i), ld(&v, j));
+            let (mut s1, mut s2) = (ld(&s, i), ld(&s, j));
             let v12 = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
             let g = (v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2]).sqrt();
             if g == 0.0 {
@@ -117,91 +136,46 @@ fn bare_loop(n: usize, collisions: usize) -> f64 {
             }
             let e = sample_contact_direction(&mut rng, v12, g);
             collide_rough(&mat, e, &mut a, &mut c, &mut s1, &mut s2);
-            for k in 0..3 {
-                (v[k][i], v[k][j], s[k][i], s[k][j]) = (a[k], c[k], s1[k], s2[k]);
-            }
+            let st = |a: &mut [Vec<f64>; 3], k: usize, w: [f64; 3]| {
+                for (c, &w) in w.iter().enumerate() {
+                    if FAST {
+                        unsafe { *a[c].get_unchecked_mut(k) = w };
+                    } else {
+                        a[c][k] = w;
+                    }
+                }
+            };
+            st(&mut v, i, a);
+            st(&mut v, j, c);
+            st(&mut s, i, s1);
+            st(&mut s, j, s2);
         }
         done += chunk;
         let f = (e0 / energy(&v, &s)).sqrt();
-        v.iter_mut()
-            .chain(s.iter_mut())
-            .for_each(|a| a.iter_mut().for_each(|x| *x *= f));
-    }
-    let rate = collisions as f64 / t0.elapsed().as_secs_f64();
-    assert!(
-        energy(&v, &s).is_finite(),
-        "the bare loop's gas stays finite"
-    );
-    // keep the state alive (and the loop from being optimised away)
-    std::hint::black_box((&v, &s));
-    rate
-}
-
-/// Floor 1 of the aim: the collision alone on data in L2 cache. `n` rough spheres (a gas of one
-/// block's size, so every access hits L2), random pairs by one multiply-shift per index (the
-/// cheapest draw: not exactly uniform, which only makes the floor lower), every candidate
-/// accepted, the solver's own contact sampler and collision rule; besides, only the bare loop's
-/// rescaling sweep every 5 n collisions (one multiply-add per collision; pairs at relative rest,
-/// a null event, count as collisions). Whatever the solver does per collision includes this
-/// work. Nanoseconds per collision.
-#[inline(always)]
-fn collision_floor_body(n: usize, collisions: usize, seed: u64) -> f64 {
-    let mat = Material::new(0.9, 0.9, 0.4).unwrap();
-    let mut rng = dsmc::rng::Rng::seed_from_u64(seed);
-    let mut v: [Vec<f64>; 3] =
-        std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
-    let mut s: [Vec<f64>; 3] =
-        std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
-    let e0: f64 = v.iter().chain(s.iter()).flatten().map(|x| x * x).sum();
-    let (n1, n2) = (n as u64, n as u64 - 1);
-    let t0 = std::time::Instant::now();
-    let mut done = 0;
-    while done < collisions {
-        let chunk = (5 * n).min(collisions - done);
-        for _ in 0..chunk {
-            let r = rng.next_u64();
-            let i = (((r >> 32) * n1) >> 32) as usize;
-            let mut j = (((r & 0xFFFF_FFFF) * n2) >> 32) as usize;
-            j += (j >= i) as usize;
-            // SAFETY: i, j < n, the length of every array
-            let ld = |a: &[Vec<f64>; 3], k: usize| unsafe {
-                [
-                    *a[0].get_unchecked(k),
-                    *a[1].get_unchecked(k),
-                    *a[2].get_unchecked(k),
-                ]
-            };
-            let (mut a, mut c) = (ld(&v, i), ld(&v, j));
-            let (mut s1, mut s2) = (ld(&s, i), ld(&s, j));
-            let v12 = [a[0] - c[0], a[1] - c[1], a[2] - c[2]];
-            let g = (v12[0] * v12[0] + v12[1] * v12[1] + v12[2] * v12[2]).sqrt();
-            if g == 0.0 {
-                continue;
-            }
-            let e = sample_contact_direction(&mut rng, v12, g);
-            collide_rough(&mat, e, &mut a, &mut c, &mut s1, &mut s2);
-            for k in 0..3 {
-                unsafe {
-                    *v[k].get_unchecked_mut(i) = a[k];
-                    *v[k].get_unchecked_mut(j) = c[k];
-                    *s[k].get_unchecked_mut(i) = s1[k];
-                    *s[k].get_unchecked_mut(j) = s2[k];
-                }
-            }
-        }
-        done += chunk;
-        let e: f64 = v.iter().chain(s.iter()).flatten().map(|x| x * x).sum();
-        let f = (e0 / e).sqrt();
         v.iter_mut()
             .chain(s.iter_mut())
             .flatten()
             .for_each(|x| *x *= f);
     }
     let ns = 1e9 * t0.elapsed().as_secs_f64() / collisions as f64;
-    let e: f64 = v.iter().chain(s.iter()).flatten().map(|x| x * x).sum();
-    assert!(e.is_finite(), "the floor loop's gas stays finite");
+    assert!(energy(&v, &s).is_finite(), "the loop's gas stays finite");
+    // keep the state alive (and the loop from being optimised away)
     std::hint::black_box((&v, &s));
     ns
+}
+
+/// The issue's reference: [`rough_loop`] as the issue describes it, in the baseline
+/// instruction set. Collisions per second.
+fn bare_loop(n: usize, collisions: usize) -> f64 {
+    1e9 / rough_loop::<false>(n, collisions, 7)
+}
+
+/// Floor 1 of the aim: the collision alone on data in L2 cache, [`rough_loop`] with the
+/// cheapest pair draw on a gas of one block's size (so every access hits L2). Whatever the
+/// solver does per collision includes this work. Nanoseconds per collision.
+#[inline(always)]
+fn collision_floor_body(n: usize, collisions: usize, seed: u64) -> f64 {
+    rough_loop::<true>(n, collisions, seed)
 }
 
 #[cfg(target_arch = "x86_64")]
