@@ -295,36 +295,20 @@ fn open_block<const SPIN: bool, const TRACK: bool>(
     let kick = noise.as_mut().map(|r| (plan.kick_sd, r));
     let prep = match fused {
         Some((a, lay, offsets)) => {
-            let (k, len) = (offsets.len(), view.len());
-            // the runs of `gather`: chunk `j` from block `(b + offsets[j]) mod m`, then the
-            // long block's extra particle from its own place
+            // the runs of `gather`, in its order
             let run = |j: usize| {
-                let (sb, lo, n) = if j < k {
-                    let (lo, hi) = (j * lay.base / k, (j + 1) * lay.base / k);
-                    ((b + offsets[j]) % lay.m, lo, hi - lo)
-                } else {
-                    (b, lay.base, 1)
-                };
-                let at = lay.start(sb) + lo;
+                let (from, _, n) = exchange_run(lay, offsets, b, j);
                 let [v0, v1, v2] = &a.v;
                 let [s0, s1, s2] = &a.s;
                 // wrapping: the spin arrays are empty without SPIN (never read then)
-                let ptrs = [v0, v1, v2, s0, s1, s2].map(|x| x.as_ptr().wrapping_add(at));
+                let ptrs = [v0, v1, v2, s0, s1, s2].map(|x| x.as_ptr().wrapping_add(from));
                 (n, Some(ptrs))
             };
-            // SAFETY: the runs fill the block (`k` chunks of `base` particles, and the extra
-            // one when the block is long) and read inside the old gas, a separate allocation
-            // (with SPIN its spin arrays hold the gas)
-            unsafe {
-                prepare_runs::<SPIN>(
-                    view,
-                    k + (len > lay.base) as usize,
-                    run,
-                    plan.lambda,
-                    plan.shift,
-                    kick,
-                )
-            }
+            let runs = exchange_runs(lay, offsets, b);
+            // SAFETY: the runs fill the block (the chunks, and the extra particle of a long
+            // block) and read inside the old gas, a separate allocation whose arrays have the
+            // configured shape (asserted by `advance_impl`)
+            unsafe { prepare_runs::<SPIN>(view, runs, run, plan.lambda, plan.shift, kick) }
         }
         None => prepare_block::<SPIN>(view, plan.lambda, plan.shift, kick),
     };
@@ -550,6 +534,24 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
     }
 }
 
+/// Runs of block `b`'s exchange: the chunks, and the extra particle of a long block.
+fn exchange_runs(lay: &Layout, offsets: &[usize], b: usize) -> usize {
+    offsets.len() + (lay.len(b) > lay.base) as usize
+}
+
+/// Run `j` of block `b`'s exchange as `(index in the old gas, slot in the block, length)`:
+/// chunk `j < k` from block `(b + offsets[j]) mod m`, then the extra particle of a long block
+/// from its own place.
+fn exchange_run(lay: &Layout, offsets: &[usize], b: usize, j: usize) -> (usize, usize, usize) {
+    let k = offsets.len();
+    if j < k {
+        let (lo, hi) = (j * lay.base / k, (j + 1) * lay.base / k);
+        (lay.start((b + offsets[j]) % lay.m) + lo, lo, hi - lo)
+    } else {
+        (lay.start(b) + lay.base, lay.base, 1)
+    }
+}
+
 /// Fills block `b` of the new layout: chunk `j` comes from block `(b + offsets[j]) mod m` of the
 /// old one; the extra particle of a long block stays where it is. Velocities and spins only
 /// when `velocities` (otherwise the opening pass reads them from the old gas itself,
@@ -568,19 +570,14 @@ fn gather(
     plan: &StepPlan,
     velocities: bool,
 ) {
-    let k = offsets.len();
+    let runs = exchange_runs(lay, offsets, b);
     let copy = |dst: &mut [f64], srcv: &[f64]| {
         if dst.is_empty() {
             return;
         }
-        for (j, &o) in offsets.iter().enumerate() {
-            let (lo, hi) = (j * lay.base / k, (j + 1) * lay.base / k);
-            let sb = (b + o) % lay.m;
-            let s0 = lay.start(sb);
-            dst[lo..hi].copy_from_slice(&srcv[s0 + lo..s0 + hi]);
-        }
-        if dst.len() > lay.base {
-            dst[lay.base] = srcv[lay.start(b) + lay.base];
+        for j in 0..runs {
+            let (from, slot, n) = exchange_run(lay, offsets, b, j);
+            dst[slot..slot + n].copy_from_slice(&srcv[from..from + n]);
         }
     };
     for c in 0..3 {
