@@ -790,8 +790,7 @@ impl Replica {
             "replica state does not have the shape of its configuration (see Replica::matches)"
         );
         let lay = Layout::new(n, cfg.block_size);
-        let sc = &self.scratch;
-        if lay.m > 1 && (sc.len() != n || sc.has_spin() != SPIN || sc.is_tracked() != TRACK) {
+        if lay.m > 1 && !self.scratch.is_shaped(n, SPIN, TRACK) {
             self.scratch = Gas::new(n, SPIN, TRACK);
         }
         let chunks = cfg.chunks.clamp(1, lay.base.max(1));
