@@ -14,6 +14,36 @@
 use super::collision::{Material, MaterialError};
 use super::vec3::{V3, cross, dot, scale, sub};
 
+/// How the white-noise thermostat drives an intruder (PHYSICS.md): `EqualPower` kicks of
+/// variance `chi^2 (m/m0) dt` per component (every particle receives the mean power `m chi^2`),
+/// `SameKicks` of variance `chi^2 dt`, or `None` (heated by collisions only).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntruderNoise {
+    #[default]
+    EqualPower,
+    SameKicks,
+    None,
+}
+
+impl IntruderNoise {
+    pub fn name(self) -> &'static str {
+        match self {
+            IntruderNoise::EqualPower => "equal_power",
+            IntruderNoise::SameKicks => "same_kicks",
+            IntruderNoise::None => "none",
+        }
+    }
+    /// The intruder's kick variance over the gas's, `m/m0`, 1 or 0.
+    pub fn variance_factor(self, mass_ratio: f64) -> f64 {
+        match self {
+            IntruderNoise::EqualPower => 1.0 / mass_ratio,
+            IntruderNoise::SameKicks => 1.0,
+            IntruderNoise::None => 0.0,
+        }
+    }
+}
+
 /// The intruder and its coefficients against the gas, with the derived pair constants.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IntruderMaterial {

@@ -6,7 +6,7 @@ mod intruder;
 mod kernel;
 
 pub use collision::{Material, MaterialError, collide_rough, collide_smooth, energy_loss};
-pub use intruder::IntruderMaterial;
+pub use intruder::{IntruderMaterial, IntruderNoise};
 pub use kernel::{sample_contact_direction, unit_orthonormal_pair};
 
 /// What drives the gas: free cooling (the homogeneous cooling state) or white noise (the
