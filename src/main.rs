@@ -55,6 +55,13 @@ enum TracersArg {
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
+enum IntruderNoiseArg {
+    EqualPower,
+    SameKicks,
+    None,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
 enum MethodArg {
     Dsmc,
     Md,
@@ -128,6 +135,27 @@ struct RunArgs {
     /// Tagged particles: gas (identical to the gas; measures D/D_E) or none (no tracking).
     #[arg(long, value_enum)]
     tracers: Option<TracersArg>,
+    /// Intruder mass ratio m0/m (creates the scene's intruder if it has none).
+    #[arg(long, allow_negative_numbers = true)]
+    intruder_mass_ratio: Option<f64>,
+    /// Intruder size ratio sigma0/sigma.
+    #[arg(long, allow_negative_numbers = true)]
+    intruder_size_ratio: Option<f64>,
+    /// Intruder reduced inertia q0, (0, 2/3] (default: the gas's q).
+    #[arg(long, allow_negative_numbers = true)]
+    intruder_q: Option<f64>,
+    /// Normal restitution of intruder–gas collisions (default: the gas's eps).
+    #[arg(long, allow_negative_numbers = true)]
+    intruder_eps: Option<f64>,
+    /// Tangential restitution of intruder–gas collisions (default: the gas's beta).
+    #[arg(long, allow_negative_numbers = true)]
+    intruder_beta: Option<f64>,
+    /// Number of intruders per replica (DSMC default: as many as gas particles; MD: 80).
+    #[arg(long, allow_negative_numbers = true, value_parser = whole_number::<i64>)]
+    intruders: Option<i64>,
+    /// Thermostat noise on the intruders: equal_power (default), same_kicks or none.
+    #[arg(long, value_enum)]
+    intruder_noise: Option<IntruderNoiseArg>,
     /// Thermostat noise strength chi (scene units).
     #[arg(long, allow_negative_numbers = true)]
     chi: Option<f64>,
@@ -301,6 +329,43 @@ fn merge(a: &RunArgs, f: &mut SceneFile) -> Result<BTreeMap<String, String>, Sce
         });
         note("tracers", "--tracers");
     }
+    {
+        let any = a.intruder_mass_ratio.is_some()
+            || a.intruder_size_ratio.is_some()
+            || a.intruder_q.is_some()
+            || a.intruder_eps.is_some()
+            || a.intruder_beta.is_some()
+            || a.intruders.is_some()
+            || a.intruder_noise.is_some();
+        if any {
+            let i = f.intruder.get_or_insert_with(Default::default);
+            macro_rules! set_intruder {
+                ($arg:ident, $field:ident, $flag:literal) => {
+                    if let Some(x) = a.$arg {
+                        i.$field = Some(x);
+                        note(concat!("intruder.", stringify!($field)), $flag);
+                    }
+                };
+            }
+            set_intruder!(intruder_mass_ratio, mass_ratio, "--intruder-mass-ratio");
+            set_intruder!(intruder_size_ratio, size_ratio, "--intruder-size-ratio");
+            set_intruder!(intruder_q, q, "--intruder-q");
+            set_intruder!(intruder_eps, eps, "--intruder-eps");
+            set_intruder!(intruder_beta, beta, "--intruder-beta");
+            if let Some(n) = a.intruders {
+                i.count = Some(count("--intruders", n)?);
+                note("intruder.count", "--intruders");
+            }
+            if let Some(n) = a.intruder_noise {
+                i.noise = Some(match n {
+                    IntruderNoiseArg::EqualPower => dsmc::model::IntruderNoise::EqualPower,
+                    IntruderNoiseArg::SameKicks => dsmc::model::IntruderNoise::SameKicks,
+                    IntruderNoiseArg::None => dsmc::model::IntruderNoise::None,
+                });
+                note("intruder.noise", "--intruder-noise");
+            }
+        }
+    }
     if a.chi.is_some() || a.temperature.is_some() {
         // a flag replaces the scene's choice of chi or temperature
         let t = ThermostatSpec {
@@ -345,6 +410,13 @@ fn scene_flags(a: &RunArgs) -> Vec<&'static str> {
     f(a.batch.is_some(), "--batch");
     f(a.block_size.is_some(), "--block-size");
     f(a.tracers.is_some(), "--tracers");
+    f(a.intruder_mass_ratio.is_some(), "--intruder-mass-ratio");
+    f(a.intruder_size_ratio.is_some(), "--intruder-size-ratio");
+    f(a.intruder_q.is_some(), "--intruder-q");
+    f(a.intruder_eps.is_some(), "--intruder-eps");
+    f(a.intruder_beta.is_some(), "--intruder-beta");
+    f(a.intruders.is_some(), "--intruders");
+    f(a.intruder_noise.is_some(), "--intruder-noise");
     f(a.chi.is_some(), "--chi");
     f(a.temperature.is_some(), "--temperature");
     v

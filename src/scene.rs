@@ -2,8 +2,8 @@
 //! unknown fields rejected), flag overrides, validation, defaults, and the effects to simulate.
 
 use crate::accuracy::{Knob, Knobs, Plan, Study};
-use crate::model::Material;
 pub use crate::model::Mode;
+use crate::model::{IntruderMaterial, IntruderNoise, Material};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -167,6 +167,57 @@ pub struct MdSpec {
     pub box_len: f64,
 }
 
+/// An intruder species as written (DESIGN.md, *Contract additions*): the ratios are required,
+/// the coefficients default to the gas's.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntruderFile {
+    /// `m0/m`.
+    pub mass_ratio: Option<f64>,
+    /// `sigma0/sigma`.
+    pub size_ratio: Option<f64>,
+    pub q: Option<f64>,
+    /// Restitution coefficients of intruder–gas collisions.
+    pub eps: Option<f64>,
+    pub beta: Option<f64>,
+    /// Number of intruders (per replica; DSMC default: as many as gas particles; MD: 80).
+    pub count: Option<u64>,
+    /// Thermostat only: `equal_power` (default), `same_kicks` or `none`.
+    pub noise: Option<IntruderNoise>,
+}
+
+/// The resolved intruder: every field set, recorded as `params.intruder`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct IntruderScene {
+    pub mass_ratio: f64,
+    pub size_ratio: f64,
+    pub q: f64,
+    pub eps: f64,
+    pub beta: f64,
+    pub count: usize,
+    /// Only under the thermostat.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<IntruderNoise>,
+}
+
+impl IntruderScene {
+    /// The intruder's material against the scene's gas.
+    pub fn material(&self, gas: &Material) -> IntruderMaterial {
+        IntruderMaterial::new(
+            gas,
+            self.mass_ratio,
+            self.size_ratio,
+            self.q,
+            self.eps,
+            self.beta,
+        )
+        .expect("validated in Scene::resolve")
+    }
+}
+
+/// Default number of MD intruders among the gas spheres (1 % of the paper's 8000).
+pub const MD_DEFAULT_INTRUDERS: usize = 80;
+
 /// A scene file as written: every field optional, unknown fields rejected.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -203,6 +254,8 @@ pub struct SceneFile {
     pub tracers: Option<Tracers>,
     pub thermostat: Option<ThermostatSpec>,
     pub md: Option<MdSpec>,
+    /// An intruder species (tracer limit in the DSMC; a finite concentration in the MD).
+    pub intruder: Option<IntruderFile>,
     /// Carry spin arrays even for smooth spheres (a test of the effect switch, not physics).
     pub force_spin: Option<bool>,
     pub series_points: Option<u64>,
@@ -302,6 +355,8 @@ pub struct Scene {
     pub thermostat: Option<ThermostatSpec>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub md: Option<MdSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub intruder: Option<IntruderScene>,
     pub force_spin: bool,
     pub series_points: usize,
     pub start: crate::dsmc::Start,
@@ -317,6 +372,7 @@ pub struct Effects {
     pub tracers: bool,
     pub white_noise: bool,
     pub rescaling: bool,
+    pub intruders: bool,
 }
 
 impl Effects {
@@ -333,6 +389,9 @@ impl Effects {
         }
         if self.rescaling {
             v.push("rescaling");
+        }
+        if self.intruders {
+            v.push("intruders");
         }
         v
     }
@@ -738,6 +797,12 @@ impl Scene {
                 "allowed range [0, 1e6]",
             ));
         }
+        let intruder = match &f.intruder {
+            Some(i) => Some(resolve_intruder(
+                i, flags, mode, method, eps, beta, q, particles, &md, sigma,
+            )?),
+            None => None,
+        };
         if method == Method::Md && mode == Mode::Thermostat {
             return Err(bad(
                 &o("method"),
@@ -772,6 +837,7 @@ impl Scene {
             tracers,
             thermostat,
             md,
+            intruder,
             force_spin,
             series_points: series_points as usize,
             start: f.start.unwrap_or_default(),
@@ -839,6 +905,111 @@ impl Scene {
             tracers: self.tracers == Tracers::Gas,
             white_noise: self.mode == Mode::Thermostat,
             rescaling: self.mode == Mode::Hcs,
+            intruders: self.intruder.is_some(),
         }
     }
+}
+
+/// Resolves and checks the scene's `intruder` object (the field names of the errors are
+/// `intruder.<field>`, or the flag that set it).
+#[allow(clippy::too_many_arguments)]
+fn resolve_intruder(
+    i: &IntruderFile,
+    flags: &BTreeMap<String, String>,
+    mode: Mode,
+    method: Method,
+    eps: f64,
+    beta: f64,
+    q: f64,
+    particles: u64,
+    md: &Option<MdSpec>,
+    sigma: f64,
+) -> Result<IntruderScene, SceneError> {
+    let o = |k: &str| origin(k, flags);
+    let required = |k: &str, x: Option<f64>| {
+        x.ok_or_else(|| {
+            bad(
+                &o(k),
+                "(missing)",
+                "required in an intruder (the mass and size ratios have no default)",
+            )
+        })
+    };
+    let mass_ratio = required("intruder.mass_ratio", i.mass_ratio)?;
+    let size_ratio = required("intruder.size_ratio", i.size_ratio)?;
+    let (q0, eps0, beta0) = (
+        i.q.unwrap_or(q),
+        i.eps.unwrap_or(eps),
+        i.beta.unwrap_or(beta),
+    );
+    let gas = Material::new(eps, beta, q).expect("checked before");
+    IntruderMaterial::new(&gas, mass_ratio, size_ratio, q0, eps0, beta0).map_err(|e| {
+        bad(
+            &o(e.field),
+            e.value,
+            &format!("allowed range {}", e.allowed),
+        )
+    })?;
+    if beta == -1.0 && beta0 > -1.0 {
+        return Err(bad(
+            &o("intruder.beta"),
+            beta0,
+            "a rough intruder (beta > -1) needs a rough gas: a smooth gas (beta = -1) carries no spins for its contacts; give intruder.beta = -1 or a rough gas",
+        ));
+    }
+    let count = match (i.count, method) {
+        (Some(c), _) => c,
+        (None, Method::Dsmc) => particles,
+        (None, Method::Md) => (MD_DEFAULT_INTRUDERS as u64).min(particles / 2),
+    };
+    if count == 0 {
+        return Err(bad(
+            &o("intruder.count"),
+            0,
+            "at least one intruder (remove the intruder object for none)",
+        ));
+    }
+    match method {
+        Method::Dsmc if count > 2_000_000_000 => {
+            return Err(bad(&o("intruder.count"), count, "allowed range [1, 2e9]"));
+        }
+        Method::Md => {
+            // the intruders replace gas spheres; they must fit in the box beside the gas
+            let box_len = md.as_ref().map_or(132.0, |m| m.box_len);
+            let volume = std::f64::consts::PI / 6.0
+                * sigma.powi(3)
+                * ((particles - count.min(particles)) as f64 + count as f64 * size_ratio.powi(3));
+            let phi = volume / box_len.powi(3);
+            if count >= particles || phi >= 0.5 || size_ratio * sigma > 0.5 * box_len {
+                return Err(bad(
+                    &o("intruder.count"),
+                    count,
+                    &format!(
+                        "the MD's intruders are among its {particles} spheres and must fit: fewer than the spheres, packing fraction below 0.5 (here {phi:.3}) and diameters below half the box"
+                    ),
+                ));
+            }
+        }
+        Method::Dsmc => {}
+    }
+    let noise = match (mode, i.noise) {
+        (Mode::Hcs, Some(n)) => {
+            return Err(bad(
+                &o("intruder.noise"),
+                n.name(),
+                "only with \"mode\": \"thermostat\" (the HCS has no noise)",
+            ));
+        }
+        (Mode::Hcs, None) => None,
+        (Mode::Thermostat, n) => Some(n.unwrap_or_default()),
+    };
+    Ok(IntruderScene {
+        mass_ratio,
+        size_ratio,
+        q: q0,
+        eps: eps0,
+        beta: beta0,
+        count: count as usize,
+        noise,
+    })
 }

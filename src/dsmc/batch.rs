@@ -77,6 +77,7 @@ impl BatchAcc {
             zeta_star: -0.75 * self.ln_t_loss / self.tau,
             d_over_de,
             d_over_de_gk: None,
+            intruder: None,
         }
     }
 }

@@ -502,6 +502,7 @@ pub fn run_md_from_state(
             zeta_star: -0.75 * (ln_t1 - batch_ln_t0) / tau_len,
             d_over_de: (batch_index > 0).then(|| 2.0 / 9.0 * seg_q / nf * kx2 / tau_len),
             d_over_de_gk: None,
+            intruder: None,
         });
         hom.per_batch.push((batch.structure / k, batch.cellvar / k));
         if cfg.distributions {

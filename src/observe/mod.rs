@@ -11,5 +11,5 @@ pub mod transient;
 
 pub use dist::Histograms;
 pub use moments::{BlockMoments, MomentSums, Rotational, Snapshot};
-pub use record::{Batch, Counters, ReplicaRecord, SeriesPoint, Timing};
+pub use record::{Batch, Counters, IntruderBatch, ReplicaRecord, SeriesPoint, Timing};
 pub use sum::Sum;

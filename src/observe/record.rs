@@ -42,6 +42,34 @@ pub struct Batch {
     /// absent for the first batch (no origin yet) and when the VACF is not measured.
     #[serde(default)]
     pub d_over_de_gk: Option<f64>,
+    /// The intruders' values over the batch (only with intruders).
+    #[serde(default)]
+    pub intruder: Option<IntruderBatch>,
+}
+
+/// Averages of the intruder species over one batch (DSMC and MD fill it alike). Temperatures
+/// are ratios to the gas's at the same instant, averaged over the batch's samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct IntruderBatch {
+    /// `T0/T`, `T0 = m0 <v0^2>/3`.
+    pub t0_over_t: f64,
+    /// `R0/R` (rough intruder in a rough gas), `R0 = I0 <w0^2>/3`.
+    pub r0_over_r: Option<f64>,
+    /// `R0/T` and `r0 = R0/T0` (rough intruder).
+    pub r0_over_t: Option<f64>,
+    pub r0: Option<f64>,
+    /// The intruders' own cumulants, normalised by their own temperatures (the definitions
+    /// of `observe::moments` applied to the intruders' `v0`, `s0`).
+    pub a20: f64,
+    pub a02: Option<f64>,
+    pub a11: Option<f64>,
+    /// `D0/D_E` (the gas's `D_E`), in the same reduced units and by the same segment rule as
+    /// the batch's `d_over_de`, so that `D0/D` is the ratio of the two; absent where
+    /// `d_over_de` is.
+    pub d0_over_de: Option<f64>,
+    /// Collisions per intruder per unit rescaled time over the Maxwellian `nu01 tau_c =
+    /// (sigma01/sigma)^2 sqrt((1 + (T0/T)(m/m0))/2)` at the batch's `T0/T`.
+    pub nu_over_nu01: f64,
 }
 
 /// Counters of one replica.
@@ -55,6 +83,13 @@ pub struct Counters {
     pub window_collisions_pp: f64,
     pub transient_tau: f64,
     pub window_tau: f64,
+    /// Intruder–gas candidates, collisions and majorant violations (only with intruders).
+    #[serde(default)]
+    pub intruder_candidates: u64,
+    #[serde(default)]
+    pub intruder_collisions: u64,
+    #[serde(default)]
+    pub intruder_violations: u64,
 }
 
 /// Wall time by stage (not part of the physics: the determinism tests clear it).
@@ -86,6 +121,9 @@ pub struct ReplicaRecord {
     pub batches: Vec<Batch>,
     /// Mean `<X~^2>` against the lag in `tau` inside a segment, averaged over the window.
     pub msd_lag: Vec<(f64, f64)>,
+    /// The intruders' `<X0~^2>` against the lag, like `msd_lag` (only with intruders tracked).
+    #[serde(default)]
+    pub intruder_msd_lag: Vec<(f64, f64)>,
     /// Velocity autocorrelation `<c(0) . c(s)> / <c^2>` against the lag `s` in `tau` inside a
     /// segment (lag 0 first), averaged over the window (when measured).
     #[serde(default)]
