@@ -30,6 +30,7 @@ fn cfg(n: usize, collisions: f64) -> DsmcConfig {
         series_every: usize::MAX,
         start: dsmc::dsmc::Start::Maxwellian,
         fault_nan_step: None,
+        intruder: None,
     }
 }
 

@@ -34,6 +34,7 @@ fn observed(beta: f64, spin: bool, track: bool, vacf: bool, distributions: bool)
         series_every: usize::MAX,
         start: dsmc::dsmc::Start::Maxwellian,
         fault_nan_step: None,
+        intruder: None,
     }
 }
 

@@ -541,8 +541,10 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
     if let Some(reps) = &resume
         && (reps.len() != scene.replicas || {
             let eff = scene.effects();
-            reps.iter()
-                .any(|r| !r.matches(scene.particles, eff.rotation, eff.tracers))
+            let cfg = dsmc::run::dsmc_config(&scene, None);
+            reps.iter().any(|r| {
+                !r.matches(scene.particles, eff.rotation, eff.tracers) || !r.matches_intruders(&cfg)
+            })
         })
     {
         eprintln!(

@@ -13,6 +13,8 @@ use serde_json::{Map, Value, json};
 /// of `run` read it too).
 pub use crate::VERSION;
 
+mod intruder;
+
 fn est(e: Estimate) -> Value {
     json!({ "mean": e.mean, "stderr": e.stderr, "samples": e.samples })
 }
@@ -79,6 +81,9 @@ pub fn measured(scene: &Scene, recs: &[ReplicaRecord]) -> Measured {
     let d = e(&|b| b.d_over_de);
     if scene.wants(Observable::Diffusion) {
         put(&mut m, "D_over_DE", d);
+    }
+    if scene.intruder.is_some() {
+        intruder::measured(recs, &mut m);
     }
     if scene.wants(Observable::Vacf) {
         put(&mut m, "D_over_DE_gk", e(&|b| b.d_over_de_gk));
@@ -308,6 +313,12 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     // with the energy balance of the measured coefficients (eq:psi_tr) beside the measured T
     let theory = run_theory(scene, meas.coefficients.as_ref(), out.noise.map(|n| n.chi));
     let (state_key, state) = state_check(scene, recs, out.transient.as_ref(), &mut warnings);
+    let intruder_block = if scene.intruder.is_some() {
+        let (_, st) = intruder::state_check(recs, &mut warnings);
+        intruder::block(scene, recs, st, &mut warnings)
+    } else {
+        Value::Null
+    };
     let c: Vec<_> = recs.iter().map(|r| r.counters).collect();
     let collisions: u64 = c.iter().map(|c| c.collisions).sum();
     let candidates: u64 = c.iter().map(|c| c.candidates).sum();
@@ -426,6 +437,7 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
         "theory": theory,
         "target": target,
         "md": md,
+        "intruder": intruder_block,
         "series": series(scene, recs),
         "batches": crate::observe::columns::to_json(recs),
         "green_kubo": green_kubo(scene, recs),
@@ -436,7 +448,12 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     });
     // what the scene did not ask for is absent, not null
     if let Value::Object(o) = &mut out {
-        for k in ["green_kubo", "distributions", "distributions_info"] {
+        for k in [
+            "green_kubo",
+            "distributions",
+            "distributions_info",
+            "intruder",
+        ] {
             if o.get(k).is_some_and(Value::is_null) {
                 o.remove(k);
             }

@@ -17,6 +17,9 @@ pub enum Purpose {
     Mixing = 4,
     Noise = 5,
     Md = 6,
+    /// The intruders' initial state, and their kicks and collisions (one stream per block and step).
+    IntruderInit = 7,
+    Intruders = 8,
 }
 
 /// SplitMix64 finaliser: a bijective mix with full avalanche.

@@ -215,6 +215,15 @@ pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
         series_every,
         start: scene.start,
         fault_nan_step: None,
+        intruder: scene.intruder.map(|i| {
+            let material = i.material(&scene.material());
+            crate::dsmc::IntruderConfig {
+                material,
+                count: i.count,
+                spin: !material.is_smooth(),
+                kick_factor: i.noise.unwrap_or_default().variance_factor(i.mass_ratio),
+            }
+        }),
     }
 }
 
@@ -296,7 +305,7 @@ struct Checkpoint {
 // 3: stage timers in the record
 // 4: the automatic transient's state in each replica
 // 5: the VACF origins, the histograms and the Green–Kubo batch values joined the state
-const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/5";
+const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/6";
 
 fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(), String> {
     let ck = Checkpoint {

@@ -1,7 +1,8 @@
 //! The window's batches: the accumulator of one batch's steps and the batch values it closes to.
 
 use super::config::DsmcConfig;
-use crate::observe::{Batch, Snapshot};
+use crate::model::IntruderMaterial;
+use crate::observe::{Batch, IntruderBatch, MomentSums, Snapshot};
 
 pub(super) fn steps_per_batch(cfg: &DsmcConfig) -> usize {
     ((cfg.batch / cfg.dtau).round() as usize).max(1)
@@ -32,6 +33,96 @@ pub(super) struct BatchAcc {
     /// `sum v^2` at each step's end (before the closing half-kick), with VACF.
     #[serde(default)]
     pub(super) v2_by_lag: Vec<f64>,
+    /// The intruders' step values (with intruders).
+    #[serde(default)]
+    pub(super) intruder: IntruderAcc,
+}
+
+/// The intruders' part of a batch accumulator: sums of the step values of
+/// [`intruder_values`], the collisions, and the MSD against lag.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(super) struct IntruderAcc {
+    pub(super) steps: usize,
+    pub(super) sums: [f64; 7],
+    pub(super) collisions: u64,
+    pub(super) x2_by_lag: Vec<(f64, f64)>,
+}
+
+/// One instant's intruder values (`T0/T, R0/R, R0/T, R0/T0, a20, a02, a11`; the spin ones 0
+/// without intruder spins) from their moment sums and the gas's snapshot. Not centred: the
+/// intruders' temperature is their energy in the gas's frame (their mean velocity is not
+/// conserved, and removing it would remove a degree of freedom from a handful of intruders).
+pub(super) fn intruder_values(
+    m: &MomentSums,
+    gas: &Snapshot,
+    im: &IntruderMaterial,
+    spin: bool,
+) -> [f64; 7] {
+    let n = m.n;
+    let (mv2, mv4) = (m.v2 / n, m.v4 / n);
+    let t0 = im.mass_ratio * mv2 / 3.0;
+    let mut out = [
+        t0 / gas.t,
+        0.0,
+        0.0,
+        0.0,
+        0.6 * mv4 / (mv2 * mv2) - 1.0,
+        0.0,
+        0.0,
+    ];
+    if spin {
+        let ms2 = m.s2 / n;
+        let r0 = im.q0 * im.mass_ratio * ms2 / 3.0;
+        // the gas's R: q <s^2>/3, from its snapshot (0 without gas spins: R0/R undefined)
+        let r = gas.rot.map_or(f64::NAN, |x| x.r_temp);
+        out[1] = r0 / r;
+        out[2] = r0 / gas.t;
+        out[3] = r0 / t0;
+        out[5] = 0.6 * (m.s4 / n) / (ms2 * ms2) - 1.0;
+        out[6] = (m.v2s2 / n) / (mv2 * ms2) - 1.0;
+    }
+    out
+}
+
+impl IntruderAcc {
+    pub(super) fn add_step(&mut self, vals: &[f64; 7], collisions: u64, msd: Option<(f64, f64)>) {
+        self.steps += 1;
+        for (a, x) in self.sums.iter_mut().zip(vals) {
+            *a += x;
+        }
+        self.collisions += collisions;
+        if let Some(m) = msd {
+            self.x2_by_lag.push(m);
+        }
+    }
+
+    /// The batch's intruder values over `tau` of rescaled time (`spin`: the intruders carry
+    /// spins; `gas_spin`: so does the gas, for `R0/R`), `d0_over_de` from the closed segment.
+    pub(super) fn close(
+        &self,
+        tau: f64,
+        count: usize,
+        im: &IntruderMaterial,
+        spin: bool,
+        gas_spin: bool,
+        d0_over_de: Option<f64>,
+    ) -> IntruderBatch {
+        let k = self.steps.max(1) as f64;
+        let mean = self.sums.map(|x| x / k);
+        let nu = self.collisions as f64 / count as f64 / tau;
+        let nu01 = im.cross_section * (0.5 * (1.0 + mean[0] / im.mass_ratio)).sqrt();
+        IntruderBatch {
+            t0_over_t: mean[0],
+            r0_over_r: (spin && gas_spin).then_some(mean[1]),
+            r0_over_t: spin.then_some(mean[2]),
+            r0: spin.then_some(mean[3]),
+            a20: mean[4],
+            a02: spin.then_some(mean[5]),
+            a11: spin.then_some(mean[6]),
+            d0_over_de,
+            nu_over_nu01: nu / nu01,
+        }
+    }
 }
 
 impl BatchAcc {

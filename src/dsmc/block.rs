@@ -183,20 +183,71 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
     checkpoints: usize,
     rng: &mut Rng,
 ) -> CollisionStats {
-    collide_block_with::<SPIN, TRACK, false>(mat, b, start, dt, checkpoints, rng)
+    collide_block_with::<SPIN, TRACK, false, _>(
+        mat,
+        b,
+        start,
+        dt,
+        checkpoints,
+        rng,
+        &mut NoSpectator,
+    )
+}
+
+/// What runs beside a block's gas in the same time, reading the gas and never changing it: the
+/// intruders of `super::intruder`, whose collision partners are the block's gas particles at
+/// the instant of each collision. The gas's state is constant between two of its collisions,
+/// so the block calls [`Spectator::advance`] once per gas collision, for the interval that
+/// ends there, and once for the rest of the step.
+pub trait Spectator {
+    /// Advances over `[t_from, t_to)`, during which the block's gas is constant: `g` particles
+    /// whose velocities (spins, when carried) are read through `v` (`s`), `vmax2` bounding
+    /// every `|v|^2`.
+    ///
+    /// # Safety
+    /// `v` (and `s`, when the spectator reads spins) must be valid for reads of `g` elements and
+    /// not written during the call.
+    unsafe fn advance(
+        &mut self,
+        t_from: f64,
+        t_to: f64,
+        v: [*const f64; 3],
+        s: [*const f64; 3],
+        g: usize,
+        vmax2: f64,
+    );
+}
+
+/// No spectator: the gas alone (compiled to nothing).
+pub struct NoSpectator;
+
+impl Spectator for NoSpectator {
+    #[inline(always)]
+    unsafe fn advance(
+        &mut self,
+        _: f64,
+        _: f64,
+        _: [*const f64; 3],
+        _: [*const f64; 3],
+        _: usize,
+        _: f64,
+    ) {
+    }
 }
 
 /// [`collide_block`], with (`VACF`) the velocity-autocorrelation origins `u` carried along:
 /// colliding particles swap slots, so their `u` swap too (the only cost of the VACF in the
 /// collision loop: three loads and stores per particle, like `p`; compiled out without it).
 #[inline(always)]
-pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool>(
+#[allow(clippy::too_many_arguments)]
+pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool, H: Spectator>(
     mat: &Material,
     b: &mut BlockView<'_>,
     start: BlockStart,
     dt: f64,
     checkpoints: usize,
     rng: &mut Rng,
+    spectator: &mut H,
 ) -> CollisionStats {
     let g = b.len();
     assert!(b.v.iter().all(|a| a.len() == g) && g < u32::MAX as usize);
@@ -209,6 +260,10 @@ pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool>
     };
     if g < 2 {
         st.s2_at.resize(checkpoints + 1, start.s2);
+        let v = b.v.each_ref().map(|a| a.as_ptr());
+        let s = b.s.each_ref().map(|a| a.as_ptr());
+        // SAFETY: the block's own slices, not written during the call
+        unsafe { spectator.advance(0.0, dt, v, s, g, start.vmax2) };
         return st;
     }
     // SAFETY (of every access through these pointers in `run`): they come from distinct `&mut`
@@ -224,11 +279,31 @@ pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool>
     };
     let s2 = if g <= PACKED_MAX {
         unsafe {
-            run::<SPIN, TRACK, VACF, true>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st)
+            run::<SPIN, TRACK, VACF, true, H>(
+                mat,
+                &ptrs,
+                g,
+                start,
+                dt,
+                checkpoints,
+                rng,
+                &mut st,
+                spectator,
+            )
         }
     } else {
         unsafe {
-            run::<SPIN, TRACK, VACF, false>(mat, &ptrs, g, start, dt, checkpoints, rng, &mut st)
+            run::<SPIN, TRACK, VACF, false, H>(
+                mat,
+                &ptrs,
+                g,
+                start,
+                dt,
+                checkpoints,
+                rng,
+                &mut st,
+                spectator,
+            )
         }
     };
     st.s2_at.resize(checkpoints + 1, s2);
@@ -254,7 +329,13 @@ struct Ptrs {
 /// access them during the call.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-unsafe fn run<const SPIN: bool, const TRACK: bool, const VACF: bool, const PACKED: bool>(
+unsafe fn run<
+    const SPIN: bool,
+    const TRACK: bool,
+    const VACF: bool,
+    const PACKED: bool,
+    H: Spectator,
+>(
     mat: &Material,
     ptrs: &Ptrs,
     g: usize,
@@ -263,6 +344,7 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const VACF: bool, const PACKE
     checkpoints: usize,
     rng: &mut Rng,
     st: &mut CollisionStats,
+    spectator: &mut H,
 ) -> f64 {
     let Ptrs { v, s, x, p, u } = *ptrs;
     // SAFETY: the caller's contract; `i < g` wherever these are called.
@@ -282,7 +364,8 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const VACF: bool, const PACKE
     // the acceptance field `acc` stands for U = (acc + V) / 2^ACC_BITS, V uniform in [0, 1)
     let mut unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
     // An infinite speed (a non-finite state: the step's guard reports it) would make every
-    // waiting time 0 and the step endless: it ends the step at once instead.
+    // waiting time 0 and the step endless: it ends the step at once instead (without the
+    // spectator, which would meet the same infinity).
     if rate == f64::INFINITY {
         return s2;
     }
@@ -307,6 +390,9 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const VACF: bool, const PACKE
     // of rejections advance the clock every CLOCK_CHUNK candidates (Gamma sums add up).
     let mut k = 0u32;
     let (mut cands, mut colls, mut viols) = (0u64, 0u64, 0u64);
+    // the time of the gas's last change (the spectator's interval starts there)
+    let mut t_last = 0.0;
+    let (vr, sr) = (v.map(|a| a as *const f64), s.map(|a| a as *const f64));
     'step: loop {
         // the candidates up to the next accepted one (the inner loop, run ~4 times per collision)
         let (i, j, gg) = loop {
@@ -338,6 +424,9 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const VACF: bool, const PACKE
         if advance_clock(&mut t, &mut k, rate, dt, &mut cands, rng) {
             break;
         }
+        // SAFETY: the block's arrays (the caller's contract), not written during the call
+        unsafe { spectator.advance(t_last, t, vr, sr, g, vmax2) };
+        t_last = t;
         // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
         viols += (gg > gmax2) as u64;
         while t_ck <= t {
@@ -401,6 +490,10 @@ unsafe fn run<const SPIN: bool, const TRACK: bool, const VACF: bool, const PACKE
                 break;
             }
         }
+    }
+    if rate < f64::INFINITY {
+        // SAFETY: as above
+        unsafe { spectator.advance(t_last, dt, vr, sr, g, vmax2) };
     }
     st.candidates += cands;
     st.collisions += colls;

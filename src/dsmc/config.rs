@@ -53,6 +53,8 @@ pub struct DsmcConfig {
     pub start: Start,
     /// Fault injection for the tests of the non-finite guard: a NaN velocity at this step.
     pub fault_nan_step: Option<u64>,
+    /// An intruder species in the tracer limit (`super::intruder`).
+    pub intruder: Option<super::intruder::IntruderConfig>,
 }
 
 /// Initial velocity distributions (all centred exactly and scaled to `T = 1`).
@@ -91,6 +93,7 @@ impl DsmcConfig {
             series_every: 1,
             start: Start::Maxwellian,
             fault_nan_step: None,
+            intruder: None,
         }
     }
 }

@@ -66,3 +66,33 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
     }
     gas
 }
+
+/// The intruders' initial state: Maxwellian velocities at the gas's temperature (`T0 = T = 1`,
+/// variance `1/m0` per component) and spins at its rotational one (`R0 = r0`), from their own
+/// streams (so that the gas's state is the same with and without them). Not centred: the
+/// intruders exchange momentum with the gas, their mean is not conserved.
+pub fn initial_intruders(cfg: &DsmcConfig, replica: u64) -> Gas {
+    let Some(ic) = cfg.intruder.as_ref() else {
+        return Gas::default();
+    };
+    let n = ic.count;
+    let m0 = ic.material.mass_ratio;
+    let mut g = Gas::new(n, ic.spin, cfg.track);
+    let mut rng = stream(cfg.seed, replica, Purpose::IntruderInit, 0, 0);
+    let sd = (1.0 / m0).sqrt();
+    for k in 0..3 {
+        for x in g.v[k].iter_mut() {
+            *x = sd * rng.sample::<f64, _>(StandardNormal);
+        }
+    }
+    if ic.spin {
+        // R0 = q0 m0 <s0^2>/3 = r0
+        let sd = (cfg.r0 / (ic.material.q0 * m0)).sqrt();
+        for k in 0..3 {
+            for x in g.s[k].iter_mut() {
+                *x = sd * rng.sample::<f64, _>(StandardNormal);
+            }
+        }
+    }
+    g
+}

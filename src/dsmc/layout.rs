@@ -21,6 +21,15 @@ impl Layout {
             rem: n % m,
         }
     }
+    /// `n` particles in exactly `m` blocks (some empty when `n < m`): the intruders' share of
+    /// the gas's blocks.
+    pub(super) fn with_blocks(n: usize, m: usize) -> Self {
+        Layout {
+            m,
+            base: n / m,
+            rem: n % m,
+        }
+    }
     pub(super) fn start(&self, b: usize) -> usize {
         b * self.base + b.min(self.rem)
     }

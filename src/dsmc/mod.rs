@@ -5,7 +5,8 @@
 //! `exchange.rs` (particles moving between blocks every step), `step.rs` (one block's step:
 //! opening pass, the collisions of `block.rs` — the exact Kac process of one block, the pair
 //! sampler and the majorant — and the closing pass), `replica.rs` (a replica's state and the
-//! loop over steps), `batch.rs` (the window's batches).
+//! loop over steps), `batch.rs` (the window's batches), `intruder.rs` (an intruder species in
+//! the tracer limit, colliding with each block's gas in the same continuous time).
 //!
 //! Units inside: `m = 1`, length `1 / (n g2 pi sigma^2)`, velocity `sqrt(T0/m)`. Then a pair
 //! collides at rate `|v_ij| / (N - 1)`, `1/tau_c = (4/sqrt(pi)) sqrt(T)`, and the reduced
@@ -16,13 +17,15 @@ mod block;
 mod config;
 mod exchange;
 mod init;
+mod intruder;
 mod layout;
 mod replica;
 mod step;
 
 pub use block::{BlockStart, BlockView, CollisionStats, collide_block};
 pub use config::{Control, Drive, DsmcConfig, RunError, Start};
-pub use init::initial_gas;
+pub use init::{initial_gas, initial_intruders};
+pub use intruder::IntruderConfig;
 pub use replica::{Replica, run_replica};
 pub use step::{set_wide_instructions, wide_instructions};
 

@@ -1,9 +1,9 @@
 //! A replica's stepping: its serialisable state between steps and the loop that steps the blocks,
 //! combines their reports, guards against non-finite values and sets the next step's transform.
 
-use super::batch::{BatchAcc, simpson, steps_per_batch};
+use super::batch::{BatchAcc, intruder_values, simpson, steps_per_batch};
 use super::config::{Control, Drive, DsmcConfig, RunError};
-use super::init::initial_gas;
+use super::init::{initial_gas, initial_intruders};
 use super::layout::{Layout, views};
 use super::step::{BlockReport, CHECKPOINTS, Job, StepPlan, block_step};
 use crate::gas::Gas;
@@ -24,6 +24,13 @@ use std::sync::atomic::Ordering;
 pub struct Replica {
     pub replica: u64,
     gas: Gas,
+    /// The intruders (empty without them): their own arrays, in fixed slots, block `b`'s share
+    /// colliding with the gas of block `b`.
+    #[serde(default)]
+    intruders: Gas,
+    /// The intruders' MSD against lag, summed over the window's batches (as `lag_sum`).
+    #[serde(default)]
+    intruder_lag_sum: Vec<(f64, f64)>,
     step: u64,
     tau: f64,
     /// `ln` of the physical velocity unit in internal units (HCS rescaling).
@@ -72,9 +79,12 @@ impl Replica {
         let t0 = std::time::Instant::now();
         let gas = initial_gas(cfg, replica);
         let steps_per_batch = steps_per_batch(cfg);
+        let intruders = initial_intruders(cfg, replica);
         let mut r = Replica {
             replica,
             gas,
+            intruders,
+            intruder_lag_sum: vec![(0.0, 0.0); steps_per_batch],
             step: 0,
             tau: 0.0,
             ln_v: 0.0,
@@ -133,6 +143,15 @@ impl Replica {
     /// reads the arrays unchecked).
     pub fn matches(&self, particles: usize, spin: bool, track: bool) -> bool {
         self.gas.is_shaped(particles, spin, track)
+    }
+
+    /// Whether this state holds the intruders of `cfg` (none, or `count` of them with the
+    /// configured arrays): the rest of a checkpoint's check against its scene.
+    pub fn matches_intruders(&self, cfg: &DsmcConfig) -> bool {
+        match &cfg.intruder {
+            None => self.intruders.is_empty(),
+            Some(ic) => self.intruders.is_shaped(ic.count, ic.spin, cfg.track),
+        }
     }
 
     /// Collisions performed so far.
@@ -209,6 +228,11 @@ impl Replica {
         if self.lag_batches > 0 {
             let k = self.lag_batches as f64;
             self.rec.msd_lag = self.lag_sum.iter().map(|(t, x)| (t / k, x / k)).collect();
+            if !self.intruders.is_empty() {
+                self.rec.intruder_msd_lag = (self.intruder_lag_sum.iter())
+                    .map(|(t, x)| (t / k, x / k))
+                    .collect();
+            }
         }
         if self.vacf_batches > 0 {
             let k = self.vacf_batches as f64;
@@ -234,7 +258,7 @@ impl Replica {
         // the opening pass reads the old gas through unchecked pointers: a state of another
         // shape (a corrupt checkpoint that bypassed `matches`) must stop here, not be read
         assert!(
-            self.gas.is_shaped(n, SPIN, TRACK),
+            self.gas.is_shaped(n, SPIN, TRACK) && self.matches_intruders(cfg),
             "replica state does not have the shape of its configuration (see Replica::matches)"
         );
         let lay = Layout::new(n, cfg.block_size);
@@ -308,6 +332,14 @@ impl Replica {
             } else {
                 Vec::new()
             };
+            // block b's intruders (in fixed slots: the gas blocks are mixed every step)
+            let mut intruder_views: Vec<Option<_>> = match &cfg.intruder {
+                Some(ic) => views(&mut self.intruders, &Layout::with_blocks(ic.count, lay.m))
+                    .into_iter()
+                    .map(Some)
+                    .collect(),
+                None => (0..lay.m).map(|_| None).collect(),
+            };
             let reports: Vec<BlockReport> = if lay.m > 1 {
                 let job = Job {
                     cfg,
@@ -316,9 +348,14 @@ impl Replica {
                     plan: &plan,
                 };
                 let out = views(&mut self.scratch, &lay)
+                    .into_iter()
+                    .zip(intruder_views)
+                    .collect::<Vec<_>>()
                     .into_par_iter()
                     .enumerate()
-                    .map(|(b, mut view)| block_step::<SPIN, TRACK, VACF>(&job, b, &mut view))
+                    .map(|(b, (mut view, iv))| {
+                        block_step::<SPIN, TRACK, VACF>(&job, b, &mut view, iv)
+                    })
                     .collect();
                 std::mem::swap(&mut self.gas, &mut self.scratch);
                 out
@@ -330,7 +367,8 @@ impl Replica {
                     plan: &plan,
                 };
                 let mut vs = views(&mut self.gas, &lay);
-                vec![block_step::<SPIN, TRACK, VACF>(&job, 0, &mut vs[0])]
+                let iv = intruder_views.pop().flatten();
+                vec![block_step::<SPIN, TRACK, VACF>(&job, 0, &mut vs[0], iv)]
             };
             // --- combine, in block order (deterministic whatever the thread count)
             let m = MomentSums::combine(reports.iter().map(|r| &r.moments));
@@ -365,6 +403,30 @@ impl Replica {
                 reports.iter().map(|r| r.coll.collisions).sum(),
                 Ordering::Relaxed,
             );
+            // the intruders' step, combined in block order
+            let intr = cfg.intruder.as_ref().map(|ic| {
+                let im = MomentSums::combine(
+                    reports
+                        .iter()
+                        .filter_map(|r| r.intruder.as_ref().map(|i| &i.moments)),
+                );
+                let (mut coll, mut x2, mut seg_q) = (0u64, 0.0, 0.0);
+                for i in reports.iter().filter_map(|r| r.intruder.as_ref()) {
+                    c.intruder_candidates += i.candidates;
+                    c.intruder_collisions += i.collisions;
+                    c.intruder_violations += i.violations;
+                    coll += i.collisions;
+                    x2 += i.x2;
+                    seg_q += i.seg_q;
+                }
+                (
+                    ic,
+                    intruder_values(&im, &snap, &ic.material, ic.spin),
+                    coll,
+                    x2,
+                    seg_q,
+                )
+            });
             let t_start = snap.t;
             let s_start = s2_at[0];
             let s_end = s2_at[CHECKPOINTS];
@@ -377,6 +439,11 @@ impl Replica {
                 Some("rotational temperature (spins)")
             } else if TRACK && !x2.is_finite() {
                 Some("tracer displacements")
+            } else if intr
+                .as_ref()
+                .is_some_and(|(_, v, _, x2, _)| !(v[0].is_finite() && x2.is_finite()))
+            {
+                Some("intruder velocities or displacements")
             } else {
                 None
             };
@@ -414,8 +481,18 @@ impl Replica {
             if cfg.auto_transient && !self.in_window {
                 let h = &mut self.stretch;
                 h.add_step(dtau, ln_t_phys.exp(), &snap, (s_end / s_start).ln(), None);
+                if let Some((_, vals, coll, ..)) = &intr {
+                    h.intruder.add_step(vals, *coll, None);
+                }
                 if step + 1 == self.stretch_mid || step + 1 == self.stretch_end {
-                    self.stretch_halves.push(h.close(SPIN, None));
+                    let mut half = h.close(SPIN, None);
+                    if let Some((ic, ..)) = &intr {
+                        let i =
+                            h.intruder
+                                .close(h.tau, ic.count, &ic.material, ic.spin, SPIN, None);
+                        half.intruder = Some(i);
+                    }
+                    self.stretch_halves.push(half);
                     self.stretch = BatchAcc::default();
                 }
             }
@@ -432,10 +509,33 @@ impl Replica {
                     b.uv_by_lag.push(vacf_uv);
                     b.v2_by_lag.push(s_end);
                 }
+                if let Some((ic, vals, coll, x2_0, _)) = &intr {
+                    let n0 = ic.count as f64;
+                    let msd0 = TRACK.then(|| (b.tau, x2_0 / n0 * 8.0 / std::f64::consts::PI));
+                    b.intruder.add_step(vals, *coll, msd0);
+                }
                 if b.steps == steps_per_batch {
                     let d = (TRACK && self.batch_index > 0)
                         .then(|| 2.0 / 9.0 * (seg_q / nf) * (8.0 / std::f64::consts::PI) / b.tau);
                     let mut closed = b.close(SPIN, d);
+                    if let Some((ic, _, _, _, seg_q0)) = &intr {
+                        let n0 = ic.count as f64;
+                        let d0 = (TRACK && self.batch_index > 0).then(|| {
+                            2.0 / 9.0 * (seg_q0 / n0) * (8.0 / std::f64::consts::PI) / b.tau
+                        });
+                        let i = b
+                            .intruder
+                            .close(b.tau, ic.count, &ic.material, ic.spin, SPIN, d0);
+                        closed.intruder = Some(i);
+                        if TRACK {
+                            for (acc, x) in
+                                self.intruder_lag_sum.iter_mut().zip(&b.intruder.x2_by_lag)
+                            {
+                                acc.0 += x.0;
+                                acc.1 += x.1;
+                            }
+                        }
+                    }
                     if plan.vacf_lag {
                         // Green–Kubo over this segment, from the origins set at its start:
                         // (4/9) <c(0) . X~(S)>, c(0) = u / sqrt(2 T_u), X~ = x 2 sqrt(2/pi)

@@ -3,9 +3,11 @@
 
 use super::config::DsmcConfig;
 use super::exchange::{Copies, exchange_run, exchange_runs, gather};
+use super::intruder::IntruderBlock;
 use super::layout::Layout;
 use crate::dsmc::block::{
-    BlockStart, BlockView, CollisionStats, collide_block_with, prepare_block, prepare_runs,
+    BlockStart, BlockView, CollisionStats, NoSpectator, collide_block_with, prepare_block,
+    prepare_runs,
 };
 use crate::gas::Gas;
 use crate::observe::BlockMoments;
@@ -56,6 +58,20 @@ pub(super) struct BlockReport {
     pub(super) vacf_u2: f64,
     /// Thread time of the opening pass, the collisions and the closing pass.
     pub(super) stage_s: [f64; 3],
+    /// The block's intruders (with intruders).
+    pub(super) intruder: Option<IntruderReport>,
+}
+
+/// What one block's intruders report for a step: their moments after the transform and before
+/// the kick, their collision counts, and their displacement sums (as the gas's).
+#[derive(Clone, Debug, Default)]
+pub(super) struct IntruderReport {
+    pub(super) moments: BlockMoments,
+    pub(super) candidates: u64,
+    pub(super) collisions: u64,
+    pub(super) violations: u64,
+    pub(super) x2: f64,
+    pub(super) seg_q: f64,
 }
 
 #[inline(always)]
@@ -255,13 +271,14 @@ pub(super) fn block_step<const SPIN: bool, const TRACK: bool, const VACF: bool>(
     job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
+    intruders: Option<BlockView<'_>>,
 ) -> BlockReport {
     #[cfg(target_arch = "x86_64")]
     if wide_instructions() {
         // SAFETY: the CPU has every feature the wide build is compiled for (checked at run time)
-        return unsafe { block_step_wide::<SPIN, TRACK, VACF>(job, b, view) };
+        return unsafe { block_step_wide::<SPIN, TRACK, VACF>(job, b, view, intruders) };
     }
-    block_step_body::<SPIN, TRACK, VACF>(job, b, view)
+    block_step_body::<SPIN, TRACK, VACF>(job, b, view, intruders)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -270,8 +287,9 @@ fn block_step_wide<const SPIN: bool, const TRACK: bool, const VACF: bool>(
     job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
+    intruders: Option<BlockView<'_>>,
 ) -> BlockReport {
-    block_step_body::<SPIN, TRACK, VACF>(job, b, view)
+    block_step_body::<SPIN, TRACK, VACF>(job, b, view, intruders)
 }
 
 #[inline(always)]
@@ -279,10 +297,30 @@ fn block_step_body<const SPIN: bool, const TRACK: bool, const VACF: bool>(
     job: &Job<'_>,
     b: usize,
     view: &mut BlockView<'_>,
+    intruders: Option<BlockView<'_>>,
 ) -> BlockReport {
     let (cfg, plan) = (job.cfg, job.plan);
     let t0 = std::time::Instant::now();
     let o = open_block::<SPIN, TRACK>(job, b, view);
+    let mut intr = intruders.zip(cfg.intruder.as_ref()).map(|(iv, ic)| {
+        let rng = stream(
+            cfg.seed,
+            job.replica,
+            Purpose::Intruders,
+            plan.step,
+            b as u64,
+        );
+        let mut ib = IntruderBlock::new(ic, iv, TRACK, rng);
+        if TRACK && plan.reset_tracks {
+            for k in 0..3 {
+                ib.view.x[k].fill(0.0);
+                ib.view.p[k].fill(0.0);
+            }
+        }
+        let sd = plan.kick_sd * ic.kick_factor.sqrt();
+        let moments = ib.open(plan.lambda, plan.shift, sd);
+        (ib, moments, sd)
+    });
     let t1 = std::time::Instant::now();
     let mut rng = stream(
         cfg.seed,
@@ -291,19 +329,58 @@ fn block_step_body<const SPIN: bool, const TRACK: bool, const VACF: bool>(
         plan.step,
         b as u64,
     );
-    let coll = collide_block_with::<SPIN, TRACK, VACF>(
-        &cfg.material,
-        view,
-        o.start,
-        plan.dt,
-        CHECKPOINTS,
-        &mut rng,
-    );
+    let (m, dt) = (&cfg.material, plan.dt);
+    let coll = match intr.as_mut() {
+        Some((ib, ..)) => collide_block_with::<SPIN, TRACK, VACF, _>(
+            m,
+            view,
+            o.start,
+            dt,
+            CHECKPOINTS,
+            &mut rng,
+            ib,
+        ),
+        None => collide_block_with::<SPIN, TRACK, VACF, _>(
+            m,
+            view,
+            o.start,
+            dt,
+            CHECKPOINTS,
+            &mut rng,
+            &mut NoSpectator,
+        ),
+    };
     let t2 = std::time::Instant::now();
     let mut rep = close_block::<TRACK, VACF>(view, plan, o, coll);
+    rep.intruder =
+        intr.map(|(mut ib, moments, sd)| close_intruders::<TRACK>(&mut ib, plan, moments, sd));
     let t3 = std::time::Instant::now();
     rep.stage_s = [t1 - t0, t2 - t1, t3 - t2].map(|d| d.as_secs_f64());
     rep
+}
+
+/// The intruders' closing pass: their displacements (as the gas's) and the closing half-kick.
+fn close_intruders<const TRACK: bool>(
+    ib: &mut IntruderBlock<'_>,
+    plan: &StepPlan,
+    moments: BlockMoments,
+    kick_sd: f64,
+) -> IntruderReport {
+    let mut tracks = BlockReport::default();
+    if TRACK {
+        close_tracks(&mut ib.view, plan, &mut tracks);
+    }
+    if kick_sd > 0.0 {
+        ib.kick(kick_sd);
+    }
+    IntruderReport {
+        moments,
+        candidates: ib.candidates,
+        collisions: ib.collisions,
+        violations: ib.violations,
+        x2: tracks.x2,
+        seg_q: tracks.seg_q,
+    }
 }
 
 /// 0: not yet decided; 1: baseline; 2: AVX2 + BMI2.

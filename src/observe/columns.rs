@@ -5,6 +5,8 @@
 //! `a20`, `r`, `a02`, `a11`, `bbar`, `zeta_star`, `d_over_de`, and whatever fields the record
 //! gains), the values of the window's batches in order; `null` where the field is not defined
 //! for that batch (`d_over_de` of the first batch); a field defined for no batch is left out.
+//! A nested object's fields (the intruder's, [`crate::observe::IntruderBatch`]) are columns
+//! named `intruder.t0_over_t`, ...
 //! Numbers are written with `float_roundtrip`, so the records read back are those of the run to
 //! the bit, and estimates made from them equal the run's own.
 
@@ -20,15 +22,29 @@ pub fn to_json(recs: &[ReplicaRecord]) -> Value {
     json!({ "format": FORMAT, "replicas": replicas })
 }
 
+/// A batch's fields, a nested object's (the intruder's) as `object.field`.
+fn flat_row(b: &Batch) -> Option<Map<String, Value>> {
+    let Ok(Value::Object(m)) = serde_json::to_value(b) else {
+        return None;
+    };
+    let mut out = Map::new();
+    for (k, v) in m {
+        match v {
+            Value::Object(inner) => {
+                for (k2, v2) in inner {
+                    out.insert(format!("{k}.{k2}"), v2);
+                }
+            }
+            v => {
+                out.insert(k, v);
+            }
+        }
+    }
+    Some(out)
+}
+
 fn replica_columns(rec: &ReplicaRecord) -> Value {
-    let rows: Vec<Map<String, Value>> = rec
-        .batches
-        .iter()
-        .filter_map(|b| match serde_json::to_value(b) {
-            Ok(Value::Object(m)) => Some(m),
-            _ => None,
-        })
-        .collect();
+    let rows: Vec<Map<String, Value>> = rec.batches.iter().filter_map(flat_row).collect();
     let mut cols: Map<String, Value> = Map::new();
     if let Some(first) = rows.first() {
         for key in first.keys() {
@@ -73,10 +89,21 @@ pub fn from_json(v: &Value) -> Result<Vec<ReplicaRecord>, String> {
             }
             let batches = (0..len.unwrap_or(0))
                 .map(|i| {
-                    let row: Map<String, Value> = cols
-                        .iter()
-                        .map(|(name, col)| (name.clone(), col[i].clone()))
-                        .collect();
+                    let mut row: Map<String, Value> = Map::new();
+                    for (name, col) in cols {
+                        match name.split_once('.') {
+                            // a nested object's field; an all-null object is left absent
+                            Some((obj, field)) => {
+                                let o = row.entry(obj).or_insert_with(|| json!({}));
+                                if let Value::Object(o) = o {
+                                    o.insert(field.to_string(), col[i].clone());
+                                }
+                            }
+                            None => {
+                                row.insert(name.clone(), col[i].clone());
+                            }
+                        }
+                    }
                     serde_json::from_value::<Batch>(Value::Object(row))
                         .map_err(|e| format!("`batches.replicas[{k}]`, batch {i}: {e}"))
                 })

@@ -200,3 +200,40 @@ pub fn paired(
         difference: Estimate::of(&d)?,
     })
 }
+
+/// The ratio `mean(a) / mean(b)` of two quantities measured on the same batches, with its
+/// standard error to first order (the delta method, with the measured covariance of the two:
+/// `(se/R)^2 = se_a^2/a^2 + se_b^2/b^2 - 2 cov_ab/(a b)`, the covariance of the means from the
+/// paired batch values). `D0/D` is one: both diffusion coefficients come from the same segments.
+pub fn ratio(
+    recs: &[ReplicaRecord],
+    a: impl Fn(&Batch) -> Option<f64>,
+    b: impl Fn(&Batch) -> Option<f64>,
+) -> Option<Estimate> {
+    let pairs: Vec<(f64, f64)> = recs
+        .iter()
+        .flat_map(|r| r.batches.iter().filter_map(|x| Some((a(x)?, b(x)?))))
+        .collect();
+    if pairs.len() < 2 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let ma = super::Sum::of(pairs.iter().map(|p| p.0)) / n;
+    let mb = super::Sum::of(pairs.iter().map(|p| p.1)) / n;
+    let (mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0);
+    for (x, y) in &pairs {
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+        sab += (x - ma) * (y - mb);
+    }
+    // variances and covariance of the means
+    let k = n * (n - 1.0);
+    let (va, vb, cab) = (saa / k, sbb / k, sab / k);
+    let r = ma / mb;
+    let rel2 = va / (ma * ma) + vb / (mb * mb) - 2.0 * cab / (ma * mb);
+    Some(Estimate {
+        mean: r,
+        stderr: r.abs() * rel2.max(0.0).sqrt(),
+        samples: pairs.len(),
+    })
+}

@@ -48,13 +48,17 @@ pub fn min_collisions(dtau: f64) -> f64 {
 pub type Watched = (&'static str, fn(&Batch) -> Option<f64>);
 
 /// The quantities whose drift decides, by mode; quantities a run does not measure (`r` of
-/// smooth spheres) have no values and are skipped. The seam for more: an intruder's `T0/T`
-/// and `R0/R` join this list once the batch carries them.
+/// smooth spheres, an intruder's in a run without one) have no values and are skipped. An
+/// intruder's `T0/T` and `R0/R` are watched too: a heavy intruder with weak spin coupling
+/// settles long after the gas (PHYSICS.md), and its values are steady only once it has.
 pub fn observables(mode: Mode) -> Vec<Watched> {
-    match mode {
+    let mut v: Vec<Watched> = match mode {
         Mode::Hcs => vec![("r", |b| b.r), ("a20", |b| Some(b.a20))],
         Mode::Thermostat => vec![("T", |b| Some(b.t)), ("r", |b| b.r)],
-    }
+    };
+    v.push(("T0_over_T", |b| b.intruder.map(|i| i.t0_over_t)));
+    v.push(("R0_over_R", |b| b.intruder.and_then(|i| i.r0_over_r)));
+    v
 }
 
 /// One watched quantity over one stretch.

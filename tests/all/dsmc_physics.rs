@@ -28,6 +28,7 @@ fn cfg(eps: f64, beta: f64, n: usize, block: usize) -> DsmcConfig {
         series_every: 1,
         start: dsmc::dsmc::Start::Maxwellian,
         fault_nan_step: None,
+        intruder: None,
     }
 }
 

@@ -14,6 +14,7 @@ mod effects;
 mod golden;
 mod hard_cases;
 mod interrupt;
+mod intruder;
 mod isa;
 mod md_collapse;
 mod md_cooling;

@@ -1,0 +1,226 @@
+//! The intruder species in the DSMC: the Boltzmann–Lorentz collisions of one block's intruders
+//! with its gas, exact in continuous time, and the intruders' opening and closing passes.
+//!
+//! Why this samples the intruder's collision integral exactly, in the tracer limit. Intruder
+//! `i` and gas particle `j` of a block of `G` collide at rate `(sigma01/sigma)^2 |v0_i - v_j| / G`
+//! (in the units of `block.rs`, where a gas pair collides at `|v_i - v_j| / (G - 1)`), so each
+//! intruder collides at `n pi sigma01^2 <|v0 - v1|>`, the rate of its collision integral, with
+//! partners drawn from the gas. Candidates form a Poisson process of rate
+//! `n0 (sigma01/sigma)^2 gmax01` over uniform (intruder, gas particle) pairs, accepted with
+//! probability `|v0_i - v_j| / gmax01`, where `gmax01 = max |v0| + max |v|` bounds every
+//! relative speed (a light, fast intruder and a heavy, slow one alike) and is raised at once
+//! when either side produces a faster particle. The gas is constant between two of its own
+//! collisions, so the block hands the intruders each such interval ([`Spectator`]); a pending
+//! candidate time that outlives a change of the rate keeps its residual waiting time, rescaled
+//! by the ratio of the rates (the exponential is memoryless). Only the intruder is updated
+//! ([`IntruderMaterial::collide_intruder`]): the gas is exactly the gas without intruders, and
+//! because the intruders draw from their own random stream, bit for bit so. Intruders never meet
+//! each other. Displacements are held as `x - v t` within a step, as for the gas (`block.rs`).
+
+use super::block::{BlockView, Spectator};
+use crate::model::{IntruderMaterial, sample_contact_direction};
+use crate::observe::BlockMoments;
+use crate::rng::{Rng, unit_f64};
+use rand::{Rng as _, RngExt};
+use rand_distr::{Exp1, StandardNormal};
+
+/// What a run's intruders are, resolved from the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IntruderConfig {
+    pub material: IntruderMaterial,
+    /// Intruders per replica.
+    pub count: usize,
+    /// Carry spin arrays (off for a smooth intruder, `beta0 = -1`, whose spin never changes).
+    pub spin: bool,
+    /// Kick variance over the gas's under white noise (`IntruderNoise::variance_factor`).
+    pub kick_factor: f64,
+}
+
+/// One block's intruders during one step: their arrays, their random stream and the state of
+/// their candidate process.
+pub struct IntruderBlock<'a> {
+    mat: IntruderMaterial,
+    pub view: BlockView<'a>,
+    rng: Rng,
+    spin: bool,
+    track: bool,
+    /// `max |v0|` of the block's intruders (raised at once by a faster one).
+    vmax0: f64,
+    /// Rate of the pending candidate's draw, and its time (`NAN`: none drawn yet).
+    rate: f64,
+    t_next: f64,
+    pub candidates: u64,
+    pub collisions: u64,
+    pub violations: u64,
+}
+
+impl<'a> IntruderBlock<'a> {
+    pub fn new(cfg: &IntruderConfig, view: BlockView<'a>, track: bool, rng: Rng) -> Self {
+        IntruderBlock {
+            mat: cfg.material,
+            view,
+            rng,
+            spin: cfg.spin,
+            track,
+            vmax0: 0.0,
+            rate: 0.0,
+            t_next: f64::NAN,
+            candidates: 0,
+            collisions: 0,
+            violations: 0,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.view.len()
+    }
+
+    /// The opening pass: `v0 <- lambda (v0 - shift)`, `s0 <- lambda s0` (the gas's transform:
+    /// the intruders are rescaled and re-framed with the gas), their moments (after the
+    /// transform and before the kick), and the half-kick of standard deviation `kick_sd` per
+    /// component. Sets the majorant's `max |v0|`.
+    pub fn open(&mut self, lambda: f64, shift: [f64; 3], kick_sd: f64) -> BlockMoments {
+        let n = self.len();
+        let mut m = BlockMoments::default();
+        let (v, s) = (&mut self.view.v, &mut self.view.s);
+        for i in 0..n {
+            let vi: [f64; 3] = std::array::from_fn(|k| lambda * (v[k][i] - shift[k]));
+            for k in 0..3 {
+                v[k][i] = vi[k];
+            }
+            if self.spin {
+                let si: [f64; 3] = std::array::from_fn(|k| lambda * s[k][i]);
+                for k in 0..3 {
+                    s[k][i] = si[k];
+                }
+                m.add_vs(vi, si);
+            } else {
+                m.add_v(vi);
+            }
+        }
+        if kick_sd > 0.0 {
+            self.kick(kick_sd);
+        }
+        let v = &self.view.v;
+        self.vmax0 = (0..n)
+            .map(|i| v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i])
+            .fold(0.0, f64::max)
+            .sqrt();
+        self.rate = 0.0;
+        self.t_next = f64::NAN;
+        m
+    }
+
+    /// A kick of standard deviation `sd` per component on every intruder velocity.
+    pub fn kick(&mut self, sd: f64) {
+        let n = self.len();
+        for k in 0..3 {
+            for x in self.view.v[k][..n].iter_mut() {
+                let z: f64 = self.rng.sample(StandardNormal);
+                *x += sd * z;
+            }
+        }
+    }
+
+    /// The candidate rate for a gas whose speeds are bounded by `sqrt(vmax2)`.
+    #[inline(always)]
+    fn rate_for(&self, gmax: f64) -> f64 {
+        self.len() as f64 * self.mat.cross_section * gmax
+    }
+
+    /// A uniform index below `n` (`n >= 1`) from 64 random bits, by Lemire's multiply-shift
+    /// (bias below `n 2^-64`, far below anything measured here).
+    #[inline(always)]
+    fn index(&mut self, n: usize) -> usize {
+        ((self.rng.next_u64() as u128 * n as u128) >> 64) as usize
+    }
+}
+
+impl Spectator for IntruderBlock<'_> {
+    #[inline(always)]
+    unsafe fn advance(
+        &mut self,
+        t_from: f64,
+        t_to: f64,
+        v: [*const f64; 3],
+        s: [*const f64; 3],
+        g: usize,
+        vmax2: f64,
+    ) {
+        let n0 = self.len();
+        if n0 == 0 || g == 0 {
+            return;
+        }
+        let mut gmax = self.vmax0 + vmax2.sqrt();
+        let mut rate = self.rate_for(gmax);
+        if !(rate.is_finite() && rate > 0.0) {
+            // a non-finite state (the step's guard reports it) or a gas and intruders all at
+            // rest: no collision can happen in this interval
+            return;
+        }
+        if self.t_next.is_nan() {
+            self.t_next = t_from + self.rng.sample::<f64, _>(Exp1) / rate;
+        } else if rate != self.rate {
+            // the residual waiting time beyond t_from, Exp(old rate), as an Exp(new rate)
+            self.t_next = t_from + (self.t_next - t_from) * (self.rate / rate);
+        }
+        self.rate = rate;
+        // SAFETY: the caller's contract; `j < g`
+        let gas_v = |j: usize| unsafe { [*v[0].add(j), *v[1].add(j), *v[2].add(j)] };
+        let gas_s = |j: usize| unsafe { [*s[0].add(j), *s[1].add(j), *s[2].add(j)] };
+        while self.t_next < t_to {
+            let t = self.t_next;
+            self.candidates += 1;
+            let i = self.index(n0);
+            let j = self.index(g);
+            let u = unit_f64(self.rng.next_u64());
+            let view = &mut self.view;
+            let v0: [f64; 3] = std::array::from_fn(|k| view.v[k][i]);
+            let v1 = gas_v(j);
+            let g01 = [v0[0] - v1[0], v0[1] - v1[1], v0[2] - v1[2]];
+            let gg = g01[0] * g01[0] + g01[1] * g01[1] + g01[2] * g01[2];
+            // a candidate beyond the majorant would be accepted whatever u: count it
+            self.violations += (gg > gmax * gmax) as u64;
+            if u * u * (gmax * gmax) < gg {
+                self.collisions += 1;
+                // n (intruder to gas) with density |g.n| on g.n > 0: the gas kernel's `e` for
+                // the relative velocity v1 - v0 satisfies (v1 - v0) . e <= 0
+                let minus_g = [-g01[0], -g01[1], -g01[2]];
+                let nrm = sample_contact_direction(&mut self.rng, minus_g, gg.sqrt());
+                let mut a = v0;
+                if self.spin {
+                    let mut s0: [f64; 3] = std::array::from_fn(|k| view.s[k][i]);
+                    self.mat
+                        .collide_intruder(nrm, &mut a, &mut s0, v1, gas_s(j));
+                    for k in 0..3 {
+                        view.s[k][i] = s0[k];
+                    }
+                } else if self.mat.is_smooth() {
+                    self.mat.collide_intruder_smooth(nrm, &mut a, v1);
+                } else {
+                    // unreachable by validation: a rough intruder carries spins
+                    self.mat
+                        .collide_intruder(nrm, &mut a, &mut [0.0; 3], v1, gas_s(j));
+                }
+                for k in 0..3 {
+                    view.v[k][i] = a[k];
+                    if self.track {
+                        // `x - v t` is continuous at the collision
+                        view.x[k][i] += (v0[k] - a[k]) * t;
+                    }
+                }
+                let a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+                if a2 > self.vmax0 * self.vmax0 {
+                    self.vmax0 = a2.sqrt();
+                    gmax = self.vmax0 + vmax2.sqrt();
+                    rate = self.rate_for(gmax);
+                    self.rate = rate;
+                    if !rate.is_finite() {
+                        return;
+                    }
+                }
+            }
+            self.t_next = t + self.rng.sample::<f64, _>(Exp1) / rate;
+        }
+    }
+}
