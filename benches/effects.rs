@@ -4,6 +4,9 @@
 //! observers of issue 17 (the VACF's origins carried with the particles, the histograms)
 //! against the same tracked run without them: `cargo bench --bench effects -- observers` runs
 //! only those.
+//! Intruders (issue 15): the same tracked run with as many intruders (`m0/m = 2`) as gas
+//! particles, and the cost of one intruder collision against one gas collision from the two
+//! times: `cargo bench --bench effects -- intruders` runs only that.
 //! Run: `cargo bench --bench effects`.
 
 use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
@@ -62,7 +65,60 @@ fn best_with_dist(c: &DsmcConfig, reps: usize) -> (f64, u64, f64) {
     (t, coll, share)
 }
 
+fn with_intruders(mass_ratio: f64) -> DsmcConfig {
+    let c = cfg(0.9, true, true);
+    let gas = c.material;
+    let material =
+        dsmc::model::IntruderMaterial::new(&gas, mass_ratio, 1.0, 0.4, 0.9, 0.9).unwrap();
+    DsmcConfig {
+        intruder: Some(dsmc::dsmc::IntruderConfig {
+            material,
+            count: c.particles,
+            spin: true,
+            kick_factor: 1.0,
+        }),
+        ..c
+    }
+}
+
+/// Gas collisions per second without intruders; the intruder collision's cost from the extra
+/// time of the run with them (same gas, same collisions: the gas is the same bits).
+fn intruder_cost(reps: usize) {
+    let gas = cfg(0.9, true, true);
+    for m0 in [2.0, 1e-3] {
+        let with = with_intruders(m0);
+        let (ta, ca) = best(&gas, reps);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let mut tb = f64::INFINITY;
+        let mut ci = 0;
+        for _ in 0..reps {
+            let r = pool.install(|| run_replicas(&with, 1, &Control::default()));
+            tb = tb.min(r[0].timing.step_s);
+            ci = r[0].counters.intruder_collisions;
+        }
+        let per_gas = ta / ca as f64;
+        let per_intruder = (tb - ta) / ci as f64;
+        println!(
+            "intruders m0/m = {m0:<6} gas alone {ta:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with {} intruders {tb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost {:.2}",
+            1e9 * per_gas,
+            with.particles,
+            1e9 * per_intruder,
+            per_intruder / per_gas
+        );
+    }
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "intruders") {
+        println!(
+            "intruder benchmark: N = N0 = 200000, 40 collisions per particle, 1 thread, best of 3"
+        );
+        intruder_cost(3);
+        return;
+    }
     let only_observers = std::env::args().any(|a| a == "observers");
     let reps = if only_observers { 5 } else { 3 };
     println!("effects benchmark: N = 200000, 40 collisions per particle, 1 thread, best of {reps}");

@@ -23,7 +23,7 @@ fn of(b: &Batch) -> Option<&IntruderBatch> {
 }
 
 /// The quantities the intruder's state check watches: `T0/T` and (rough intruder) `R0/R`.
-pub const WATCHED: [(&str, fn(&Batch) -> Option<f64>); 2] = [
+pub const WATCHED: [crate::observe::transient::Watched; 2] = [
     ("T0_over_T", |b| of(b).map(|i| i.t0_over_t)),
     ("R0_over_R", |b| of(b).and_then(|i| i.r0_over_r)),
 ];

@@ -20,6 +20,12 @@ pub enum Param {
     Transient,
     Replicas,
     Seed,
+    IntruderMassRatio,
+    IntruderSizeRatio,
+    IntruderQ,
+    IntruderEps,
+    IntruderBeta,
+    IntruderCount,
 }
 
 /// What kind of values a parameter takes.
@@ -32,7 +38,7 @@ enum Kind {
 
 impl Param {
     /// Every sweepable parameter, in the order of the product (first varies slowest).
-    pub const ALL: [Param; 10] = [
+    pub const ALL: [Param; 16] = [
         Param::Mode,
         Param::Method,
         Param::Eps,
@@ -43,6 +49,12 @@ impl Param {
         Param::Transient,
         Param::Replicas,
         Param::Seed,
+        Param::IntruderMassRatio,
+        Param::IntruderSizeRatio,
+        Param::IntruderQ,
+        Param::IntruderEps,
+        Param::IntruderBeta,
+        Param::IntruderCount,
     ];
 
     /// The scene field (and sweep key) of the parameter.
@@ -58,6 +70,12 @@ impl Param {
             Param::Transient => "transient",
             Param::Replicas => "replicas",
             Param::Seed => "seed",
+            Param::IntruderMassRatio => "intruder.mass_ratio",
+            Param::IntruderSizeRatio => "intruder.size_ratio",
+            Param::IntruderQ => "intruder.q",
+            Param::IntruderEps => "intruder.eps",
+            Param::IntruderBeta => "intruder.beta",
+            Param::IntruderCount => "intruder.count",
         }
     }
 
@@ -69,8 +87,13 @@ impl Param {
             | Param::Beta
             | Param::Q
             | Param::CollisionsPerParticle
-            | Param::Transient => Kind::Real,
-            Param::Particles | Param::Replicas | Param::Seed => Kind::Count,
+            | Param::Transient
+            | Param::IntruderMassRatio
+            | Param::IntruderSizeRatio
+            | Param::IntruderQ
+            | Param::IntruderEps
+            | Param::IntruderBeta => Kind::Real,
+            Param::Particles | Param::Replicas | Param::Seed | Param::IntruderCount => Kind::Count,
         }
     }
 
@@ -221,14 +244,20 @@ fn axis_values(param: Param, spec: &Value) -> Result<Vec<SweepValue>, SceneError
             }
             if let Some(k) = range
                 .keys()
-                .find(|k| !["from", "to", "steps"].contains(&k.as_str()))
+                .find(|k| !["from", "to", "steps", "scale"].contains(&k.as_str()))
             {
                 return Err(bad(
                     &sub(k),
                     &range[k],
-                    "a range has only the keys from, to, steps",
+                    "a range has only the keys from, to, steps, scale",
                 ));
             }
+            let log = match range.get("scale") {
+                None => false,
+                Some(Value::String(x)) if x == "linear" => false,
+                Some(Value::String(x)) if x == "log" => true,
+                Some(v) => return Err(bad(&sub("scale"), v, "\"linear\" (default) or \"log\"")),
+            };
             let num = |k: &str| -> Result<f64, SceneError> {
                 range
                     .get(k)
@@ -262,7 +291,21 @@ fn axis_values(param: Param, spec: &Value) -> Result<Vec<SweepValue>, SceneError
                     "at least 2 when from != to (both ends are points)",
                 ));
             }
-            let at = |i: usize| range_value(from, to, steps, i);
+            if log && !(from > 0.0 && to > 0.0) {
+                return Err(bad(
+                    &sub("from"),
+                    format!("{from} to {to}"),
+                    "a log range needs positive ends",
+                ));
+            }
+            // a log range is evenly spaced in log10, each point rounded like a linear one
+            let at = |i: usize| {
+                if log {
+                    tidy(10f64.powf(range_value(from.log10(), to.log10(), steps, i)))
+                } else {
+                    range_value(from, to, steps, i)
+                }
+            };
             (0..steps)
                 .map(|i| match param.kind() {
                     Kind::Count => count_of(
@@ -358,6 +401,11 @@ pub fn point_name(values: &[(Param, SweepValue)]) -> String {
         .join("_")
 }
 
+/// The base scene's intruder, created when a sweep gives it its first field.
+fn intruder(f: &mut SceneFile) -> &mut crate::scene::IntruderFile {
+    f.intruder.get_or_insert_with(Default::default)
+}
+
 /// Substitutes a point's values into the base scene.
 fn substitute(base: &SceneFile, values: &[(Param, SweepValue)]) -> SceneFile {
     let mut f = base.clone();
@@ -393,6 +441,12 @@ fn substitute(base: &SceneFile, values: &[(Param, SweepValue)]) -> SceneFile {
             (Param::Particles, SweepValue::Count(n)) => f.particles = Some(*n),
             (Param::Replicas, SweepValue::Count(n)) => f.replicas = Some(*n),
             (Param::Seed, SweepValue::Count(n)) => f.seed = Some(*n),
+            (Param::IntruderMassRatio, SweepValue::Real(x)) => intruder(&mut f).mass_ratio = Some(*x),
+            (Param::IntruderSizeRatio, SweepValue::Real(x)) => intruder(&mut f).size_ratio = Some(*x),
+            (Param::IntruderQ, SweepValue::Real(x)) => intruder(&mut f).q = Some(*x),
+            (Param::IntruderEps, SweepValue::Real(x)) => intruder(&mut f).eps = Some(*x),
+            (Param::IntruderBeta, SweepValue::Real(x)) => intruder(&mut f).beta = Some(*x),
+            (Param::IntruderCount, SweepValue::Count(n)) => intruder(&mut f).count = Some(*n),
             // axis_values gives every parameter values of its own kind
             _ => unreachable!("value of the wrong kind for {}", p.name()),
         }
