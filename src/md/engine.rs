@@ -8,11 +8,19 @@
 //! tree orders particles by the earlier of the two. Cells are at least one diameter wide, so a
 //! pair can only touch while in neighbouring cells: a collision costs two scans of 27 cells, a
 //! crossing one scan of the 9 newly adjacent cells.
+//!
+//! Intruders (optional) are the last particles: their own radius (kept in the hot line, read
+//! only by the mixed scans), mass, inertia and coefficients. An intruder–gas pair touches at
+//! `(sigma + sigma0)/2` and collides by [`IntruderMaterial::collide_both`] (both spheres
+//! change: at finite concentration the gas feels the intruders); two intruders touch at
+//! `sigma0` and collide by the equal-sphere rule with the intruder's own `eps0, beta0, q0`. Cells
+//! are then at least the largest contact distance wide. Without intruders the scans are the
+//! same code as before (a const parameter), the mixed ones read the radii.
 
 use super::MdError;
 use super::tree::EventTree;
 use crate::model::vec3::{V3, dot, norm2, sub};
-use crate::model::{Material, collide_rough, collide_smooth};
+use crate::model::{IntruderMaterial, Material, collide_rough, collide_smooth};
 
 const NONE: u32 = u32::MAX;
 
@@ -42,16 +50,20 @@ pub struct EngineStats {
     pub tc_collisions: u64,
     pub crossings: u64,
     pub stale: u64,
+    /// Intruder–gas collisions and intruder–intruder collisions (included in `collisions`).
+    pub intruder_collisions: u64,
+    pub intruder_pairs: u64,
 }
 
-/// The hot per-particle data, one cache line: position at the particle's own time `t` and
-/// velocity.
+/// The hot per-particle data, one cache line: position at the particle's own time `t`,
+/// velocity, and the radius (read only when there are intruders).
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(64))]
 struct Body {
     x: V3,
     t: f64,
     v: V3,
+    a: f64,
 }
 
 /// The particle's own predictions, counters and cell (one cache line).
@@ -85,7 +97,19 @@ struct Particle {
 // Body and Slot fill one cache line each
 const _: () = assert!(std::mem::size_of::<Particle>() == 128);
 
-/// The event-driven hard-sphere system (equal masses; the collision rule is mass-free).
+/// The intruders' constants inside the engine.
+#[derive(Clone, Copy, Debug)]
+struct Mix {
+    /// Intruder–gas rule and the TC model's elastic smooth version of it.
+    im: IntruderMaterial,
+    im_tc: IntruderMaterial,
+    /// Intruder–intruder: the equal-sphere rule with `eps0, beta0, q0` (and its TC version).
+    mat00: Material,
+    mat00_tc: Material,
+}
+
+/// The event-driven hard-sphere system. The gas spheres have equal masses (their rule is
+/// mass-free); intruders, if any, are the last particles.
 pub struct Engine {
     mat: Material,
     /// The TC model's rule: elastic and smooth (keeps energy and leaves spins alone).
@@ -96,6 +120,9 @@ pub struct Engine {
     m: usize,
     cw: f64,
     n: usize,
+    /// Gas spheres `0..n_gas`, intruders `n_gas..n`.
+    n_gas: usize,
+    mix: Option<Mix>,
     p: Vec<Particle>,
     spin: Vec<V3>,
     /// Time of each particle's last collision (TC model; read at collisions only).
@@ -115,6 +142,7 @@ pub struct Engine {
     tree: EventTree,
     t: f64,
     tc_dt: f64,
+    /// `sum v^2` over the gas spheres (the intruders are not in it).
     v2sum: f64,
     /// `v2sum` when last summed afresh: the running sum is redone when it falls far below it
     /// (a fast-cooling or collapsing gas would otherwise lose it to cancellation).
@@ -126,6 +154,24 @@ pub struct Engine {
 
 /// A neighbouring cell along one axis: cell index contribution and image shift.
 type Near = (usize, f64);
+
+/// Intruders among the engine's particles: the last `count` of them, `material` against the
+/// gas in the gas's units (`m0/m`, `sigma0/sigma`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Intruders {
+    pub material: IntruderMaterial,
+    pub count: usize,
+}
+
+impl Intruders {
+    /// The largest contact distance over `sigma`: `sigma0` if two intruders can meet, else
+    /// `(sigma + sigma0)/2`, and never less than the gas's own.
+    pub fn max_contact(&self) -> f64 {
+        let s = self.material.size_ratio;
+        let c = if self.count >= 2 { s } else { 0.5 * (1.0 + s) };
+        c.max(1.0).max(0.5 * (1.0 + s))
+    }
+}
 
 /// Cells per side: width at least `sigma` and about `target` wide.
 pub fn cells_per_side(box_len: f64, sigma: f64, target: f64) -> usize {
@@ -143,6 +189,21 @@ impl Engine {
         cell_target: f64,
         state: MdState,
         tc_dt: f64,
+    ) -> Result<Self, MdError> {
+        Self::with_intruders(mat, sigma, box_len, cell_target, state, tc_dt, None)
+    }
+
+    /// As [`Engine::new`], with `intruders` as the last particles of `state` (cells at least
+    /// the largest contact distance wide; overlaps judged against each pair's own contact
+    /// distance).
+    pub fn with_intruders(
+        mat: Material,
+        sigma: f64,
+        box_len: f64,
+        cell_target: f64,
+        state: MdState,
+        tc_dt: f64,
+        intruders: Option<Intruders>,
     ) -> Result<Self, MdError> {
         let n = state.pos.len();
         if state.vel.len() != n || state.spin.len() != n {
@@ -171,6 +232,51 @@ impl Engine {
                 allowed: format!(">= 2 sigma = {}", 2.0 * sigma),
             });
         }
+        let (n_gas, mix, reach) = match intruders {
+            None => (n, None, sigma),
+            Some(it) => {
+                let im = it.material;
+                if it.count == 0 || it.count + 2 > n {
+                    return Err(MdError::BadInput {
+                        field: "intruder.count",
+                        value: it.count.to_string(),
+                        allowed: format!("1 ..= {} (at least two gas spheres)", n.max(2) - 2),
+                    });
+                }
+                if im.q != mat.q || (mat.is_smooth() && !im.is_smooth()) {
+                    return Err(MdError::BadInput {
+                        field: "intruder.beta",
+                        value: im.beta0.to_string(),
+                        allowed: "an intruder material made for this gas (a smooth gas needs a smooth intruder)".into(),
+                    });
+                }
+                let reach = sigma * it.max_contact();
+                if box_len < 2.0 * reach {
+                    return Err(MdError::BadInput {
+                        field: "intruder.size_ratio",
+                        value: im.size_ratio.to_string(),
+                        allowed: format!(
+                            "contact distances up to half the box ({})",
+                            0.5 * box_len
+                        ),
+                    });
+                }
+                let tc = |e: f64, b: f64| {
+                    IntruderMaterial::new(&mat, im.mass_ratio, im.size_ratio, im.q0, e, b)
+                        .expect("a valid intruder stays valid with other coefficients")
+                };
+                let m00 = |e: f64, b: f64| {
+                    Material::new(e, b, im.q0).expect("the intruder's coefficients are valid")
+                };
+                let mix = Mix {
+                    im,
+                    im_tc: tc(1.0, -1.0),
+                    mat00: m00(im.eps0, im.beta0),
+                    mat00_tc: m00(1.0, -1.0),
+                };
+                (n - it.count, Some(mix), reach)
+            }
+        };
         let finite = |a: &[V3]| a.iter().all(|x| x.iter().all(|c| c.is_finite()));
         if !(finite(&state.pos) && finite(&state.vel) && finite(&state.spin)) {
             return Err(MdError::BadInput {
@@ -179,8 +285,9 @@ impl Engine {
                 allowed: "finite".into(),
             });
         }
-        let m = cells_per_side(box_len, sigma, cell_target);
+        let m = cells_per_side(box_len, reach, cell_target);
         let cw = box_len / m as f64;
+        let sigma0 = intruders.map_or(sigma, |it| sigma * it.material.size_ratio);
         let slot = Slot {
             count: 0,
             coll_t: f64::INFINITY,
@@ -211,10 +318,11 @@ impl Engine {
                 x: p,
                 t: 0.0,
                 v: state.vel[i],
+                a: 0.5 * if i < n_gas { sigma } else { sigma0 },
             };
         }
         let tc_mat = Material::new(1.0, -1.0, mat.q).expect("elastic smooth material is valid");
-        let v2sum = state.vel.iter().map(|v| norm2(*v)).sum();
+        let v2sum = state.vel[..n_gas].iter().map(|v| norm2(*v)).sum();
         let origin = parts.iter().map(|p| p.b.x).collect();
         let mut e = Engine {
             mat,
@@ -225,6 +333,8 @@ impl Engine {
             m,
             cw,
             n,
+            n_gas,
+            mix,
             p: parts,
             spin: state.spin,
             last_coll: vec![f64::NEG_INFINITY; n],
@@ -255,7 +365,17 @@ impl Engine {
         for i in 0..n {
             e.link(i);
         }
-        if let Some((i, j, d)) = e
+        if e.mix.is_some() {
+            if let Some((i, j, x)) = e.closest_contact().filter(|&(_, _, x)| x < 1.0 - 1e-12) {
+                return Err(MdError::BadInput {
+                    field: "state",
+                    value: format!(
+                        "spheres {i} and {j} overlap (distance {x} of their contact distance)"
+                    ),
+                    allowed: "non-overlapping spheres".into(),
+                });
+            }
+        } else if let Some((i, j, d)) = e
             .closest_pair()
             .filter(|&(_, _, d)| d < sigma * (1.0 - 1e-12))
         {
@@ -271,6 +391,10 @@ impl Engine {
 
     pub fn len(&self) -> usize {
         self.n
+    }
+    /// Gas spheres (`0..n_gas`; the intruders follow).
+    pub fn n_gas(&self) -> usize {
+        self.n_gas
     }
     pub fn is_empty(&self) -> bool {
         self.n == 0
@@ -299,7 +423,7 @@ impl Engine {
         self.vbuf.extend(self.p.iter().map(|p| p.b.v));
         (&self.vbuf, &self.spin)
     }
-    /// `sum v^2`, kept up to date at every collision.
+    /// `sum v^2` over the gas spheres, kept up to date at every collision.
     pub fn v2sum(&self) -> f64 {
         self.v2sum
     }
@@ -378,8 +502,18 @@ impl Engine {
 
     /// Earliest collision of `i` (at `xi`, `vi`) with the particles of one cell list from `j`
     /// (image `shift`).
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn scan_list(&self, i: usize, xi: V3, vi: V3, mut j: u32, shift: V3, best: &mut (f64, u32)) {
+    fn scan_list<const MIX: bool>(
+        &self,
+        i: usize,
+        xi: V3,
+        vi: V3,
+        ai: f64,
+        mut j: u32,
+        shift: V3,
+        best: &mut (f64, u32),
+    ) {
         while j != NONE {
             let ju = j as usize;
             let bj = &self.p[ju].b;
@@ -394,7 +528,12 @@ impl Engine {
                 let b = dot(r, v);
                 if b < 0.0 {
                     let v2 = norm2(v);
-                    let c = norm2(r) - self.sigma2;
+                    let c = if MIX {
+                        let s = ai + bj.a;
+                        norm2(r) - s * s
+                    } else {
+                        norm2(r) - self.sigma2
+                    };
                     let disc = b * b - v2 * c;
                     if disc > 0.0 {
                         // stable root; an approaching pair that already overlaps by round-off
@@ -419,13 +558,28 @@ impl Engine {
         ax: ([Near; NX], [Near; NY], [Near; NZ]),
         best: &mut (f64, u32),
     ) {
+        if self.mix.is_some() {
+            self.scan_cells::<true, NX, NY, NZ>(i, ax, best)
+        } else {
+            self.scan_cells::<false, NX, NY, NZ>(i, ax, best)
+        }
+    }
+
+    #[inline(always)]
+    fn scan_cells<const MIX: bool, const NX: usize, const NY: usize, const NZ: usize>(
+        &self,
+        i: usize,
+        ax: ([Near; NX], [Near; NY], [Near; NZ]),
+        best: &mut (f64, u32),
+    ) {
         let xi = self.pos_now(i);
         let vi = self.p[i].b.v;
+        let ai = self.p[i].b.a;
         for &(cz, sz) in &ax.2 {
             for &(cy, sy) in &ax.1 {
                 for &(cx, sx) in &ax.0 {
                     let h = self.head[cz + cy + cx];
-                    self.scan_list(i, xi, vi, h, [sx, sy, sz], best);
+                    self.scan_list::<MIX>(i, xi, vi, ai, h, [sx, sy, sz], best);
                 }
             }
         }
@@ -568,22 +722,26 @@ impl Engine {
         let d = norm2(r).sqrt();
         let e = [r[0] / d, r[1] / d, r[2] / d];
         let tc = self.t - self.last_coll[i] < self.tc_dt || self.t - self.last_coll[j] < self.tc_dt;
-        let mat = if tc { &self.tc_mat } else { &self.mat };
-        let (mut vi, mut vj) = (self.p[i].b.v, self.p[j].b.v);
-        let before = norm2(vi) + norm2(vj);
-        if self.smooth || tc {
-            collide_smooth(mat, e, &mut vi, &mut vj);
+        if self.mix.is_some() && (i >= self.n_gas || j >= self.n_gas) {
+            self.collide_intruder(i, j, e, tc);
         } else {
-            let (mut si, mut sj) = (self.spin[i], self.spin[j]);
-            collide_rough(mat, e, &mut vi, &mut vj, &mut si, &mut sj);
-            self.spin[i] = si;
-            self.spin[j] = sj;
+            let mat = if tc { &self.tc_mat } else { &self.mat };
+            let (mut vi, mut vj) = (self.p[i].b.v, self.p[j].b.v);
+            let before = norm2(vi) + norm2(vj);
+            if self.smooth || tc {
+                collide_smooth(mat, e, &mut vi, &mut vj);
+            } else {
+                let (mut si, mut sj) = (self.spin[i], self.spin[j]);
+                collide_rough(mat, e, &mut vi, &mut vj, &mut si, &mut sj);
+                self.spin[i] = si;
+                self.spin[j] = sj;
+            }
+            self.p[i].b.v = vi;
+            self.p[j].b.v = vj;
+            self.v2sum += norm2(vi) + norm2(vj) - before;
         }
-        self.p[i].b.v = vi;
-        self.p[j].b.v = vj;
-        self.v2sum += norm2(vi) + norm2(vj) - before;
         if self.v2sum < 1e-6 * self.v2ref {
-            self.v2sum = self.p.iter().map(|p| norm2(p.b.v)).sum();
+            self.v2sum = self.p[..self.n_gas].iter().map(|p| norm2(p.b.v)).sum();
             self.v2ref = self.v2sum;
         }
         self.p[i].s.count = self.p[i].s.count.wrapping_add(1);
@@ -599,6 +757,52 @@ impl Engine {
         // i is still at the top of the tree until it is rescheduled
         self.schedule_top(i);
         self.schedule(j);
+    }
+
+    /// A collision with at least one intruder; `e` is the unit vector from `j` to `i`.
+    fn collide_intruder(&mut self, i: usize, j: usize, e: V3, tc: bool) {
+        let mix = self.mix.expect("only with intruders");
+        let (gi, gj) = (i < self.n_gas, j < self.n_gas);
+        if !gi && !gj {
+            // two intruders: equal spheres, the gas's rule with the intruder's coefficients
+            let mat = if tc { &mix.mat00_tc } else { &mix.mat00 };
+            let (mut vi, mut vj) = (self.p[i].b.v, self.p[j].b.v);
+            if self.smooth || tc || mat.is_smooth() {
+                collide_smooth(mat, e, &mut vi, &mut vj);
+            } else {
+                let (mut si, mut sj) = (self.spin[i], self.spin[j]);
+                collide_rough(mat, e, &mut vi, &mut vj, &mut si, &mut sj);
+                self.spin[i] = si;
+                self.spin[j] = sj;
+            }
+            self.p[i].b.v = vi;
+            self.p[j].b.v = vj;
+            self.stats.intruder_pairs += 1;
+            return;
+        }
+        // intruder o and gas sphere g; n from the intruder's centre to the gas sphere's
+        let (o, g, n) = if gi {
+            (j, i, e)
+        } else {
+            (i, j, [-e[0], -e[1], -e[2]])
+        };
+        let im = if tc { &mix.im_tc } else { &mix.im };
+        let (mut v0, mut v1) = (self.p[o].b.v, self.p[g].b.v);
+        let before = norm2(v1);
+        if self.smooth {
+            // smooth gas, smooth intruder: no spins (eta01 = 0)
+            let (mut s0, mut s1) = ([0.0; 3], [0.0; 3]);
+            im.collide_both(n, &mut v0, &mut s0, &mut v1, &mut s1);
+        } else {
+            let (mut s0, mut s1) = (self.spin[o], self.spin[g]);
+            im.collide_both(n, &mut v0, &mut s0, &mut v1, &mut s1);
+            self.spin[o] = s0;
+            self.spin[g] = s1;
+        }
+        self.p[o].b.v = v0;
+        self.p[g].b.v = v1;
+        self.v2sum += norm2(v1) - before;
+        self.stats.intruder_collisions += 1;
     }
 
     fn cross(&mut self, i: usize) {
@@ -663,7 +867,7 @@ impl Engine {
             self.last_coll[i] = (self.last_coll[i] - t) / lambda;
         }
         self.t = 0.0;
-        self.v2sum = self.p.iter().map(|p| norm2(p.b.v)).sum();
+        self.v2sum = self.p[..self.n_gas].iter().map(|p| norm2(p.b.v)).sum();
         self.v2ref = self.v2sum;
         self.rebuild();
     }
@@ -706,22 +910,43 @@ impl Engine {
         }
     }
 
-    /// `sum m v^2/2 + q m s^2/2` per unit mass.
+    /// Mass of particle `i` over the gas's.
+    #[inline]
+    pub fn mass_ratio(&self, i: usize) -> f64 {
+        match &self.mix {
+            Some(x) if i >= self.n_gas => x.im.mass_ratio,
+            _ => 1.0,
+        }
+    }
+
+    /// `sum m v^2/2 + q m s^2/2` per unit gas mass (intruders with their `m0, q0`).
     pub fn energy(&self) -> f64 {
         let q = self.mat.q;
-        self.p
+        let gas: f64 = self.p[..self.n_gas]
             .iter()
             .zip(&self.spin)
             .map(|(p, s)| 0.5 * norm2(p.b.v) + 0.5 * q * norm2(*s))
-            .sum()
+            .sum();
+        match &self.mix {
+            None => gas,
+            Some(x) => {
+                let (m0, q0) = (x.im.mass_ratio, x.im.q0);
+                gas + self.p[self.n_gas..]
+                    .iter()
+                    .zip(&self.spin[self.n_gas..])
+                    .map(|(p, s)| 0.5 * m0 * (norm2(p.b.v) + q0 * norm2(*s)))
+                    .sum::<f64>()
+            }
+        }
     }
 
-    /// Total momentum per unit mass.
+    /// Total momentum per unit gas mass (intruders weighted by `m0/m`).
     pub fn momentum(&self) -> V3 {
         let mut p = [0.0; 3];
-        for q in &self.p {
+        for (i, q) in self.p.iter().enumerate() {
+            let w = self.mass_ratio(i);
             for k in 0..3 {
-                p[k] += q.b.v[k];
+                p[k] += w * q.b.v[k];
             }
         }
         p
@@ -729,6 +954,17 @@ impl Engine {
 
     /// The closest pair now (minimum image), through the cell lists: `(i, j, distance)`.
     pub fn closest_pair(&self) -> Option<(usize, usize, f64)> {
+        self.closest_by(|_, _, d| d)
+    }
+
+    /// The pair nearest to touching now: `(i, j, distance / contact distance)` (each pair's
+    /// own contact distance: `sigma`, `(sigma + sigma0)/2` or `sigma0`).
+    pub fn closest_contact(&self) -> Option<(usize, usize, f64)> {
+        let b = &self.p;
+        self.closest_by(|i, j, d| d / (b[i].b.a + b[j].b.a))
+    }
+
+    fn closest_by(&self, metric: impl Fn(usize, usize, f64) -> f64) -> Option<(usize, usize, f64)> {
         let mut best: Option<(usize, usize, f64)> = None;
         let now: Vec<V3> = (0..self.n).map(|i| self.pos_now(i)).collect();
         for i in 0..self.n {
@@ -747,7 +983,7 @@ impl Engine {
                                 for x in r.iter_mut() {
                                     *x -= self.l * (*x / self.l).round();
                                 }
-                                let d = norm2(r).sqrt();
+                                let d = metric(i, ju, norm2(r).sqrt());
                                 if best.is_none_or(|b| d < b.2) {
                                     best = Some((i, ju, d));
                                 }

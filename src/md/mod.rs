@@ -15,10 +15,11 @@ mod mem;
 mod run;
 mod tree;
 
-pub use engine::{Engine, EngineStats, Event, MdState, cells_per_side};
+pub use engine::{Engine, EngineStats, Event, Intruders, MdState, cells_per_side};
 pub use init::{MAX_RANDOM_PACKING, random_state};
 pub use run::{
-    DEFAULT_TC, Homogeneity, MdExtras, SAMPLE_DTAU, run_md_from_state, run_md_with_extras,
+    CELL_SPACINGS, DEFAULT_TC, Homogeneity, IntruderExtras, MAX_CELL_GROWTH, MdExtras, SAMPLE_DTAU,
+    run_md_from_state, run_md_with_extras,
 };
 
 use crate::dsmc::Control;
@@ -51,6 +52,10 @@ pub struct MdConfig {
     pub tc_time: Option<f64>,
     /// Histogram the reduced velocities and spins at every sample of the window (as the DSMC).
     pub distributions: bool,
+    /// Intruders among the `particles` spheres (the last `count`; `N0` intruders and
+    /// `particles - N0` gas spheres). The clock, `T`, `R`, the cumulants and `D/D_E` stay the
+    /// gas spheres'.
+    pub intruder: Option<Intruders>,
 }
 
 /// Why an MD run could not start or go on.
@@ -131,6 +136,7 @@ impl MdConfig {
             series_every: 10,
             tc_time: None,
             distributions: false,
+            intruder: None,
         }
     }
 
@@ -176,7 +182,13 @@ impl MdConfig {
         {
             return Err(bad("tc_time", tc, ">= 0 (0: TC model off)"));
         }
-        let phi = self.packing_fraction();
+        if let Some(it) = &self.intruder {
+            self.validate_intruders(it)?;
+        }
+        let phi = match self.intruder {
+            None => self.packing_fraction(),
+            Some(_) => self.total_packing_fraction(),
+        };
         if phi > MAX_RANDOM_PACKING {
             return Err(bad(
                 "particles",
@@ -187,12 +199,95 @@ impl MdConfig {
         Ok(())
     }
 
+    fn validate_intruders(&self, it: &Intruders) -> Result<(), MdError> {
+        let n = self.particles;
+        if it.count == 0 || it.count + 2 > n {
+            return Err(bad(
+                "intruder.count",
+                it.count,
+                format!(
+                    "1 ..= {} (the intruders are among the {n} spheres; at least two gas spheres stay)",
+                    n.max(2) - 2
+                ),
+            ));
+        }
+        let im = &it.material;
+        if im.q != self.material.q {
+            return Err(bad(
+                "intruder.q",
+                im.q0,
+                "an intruder material made against this gas (its q differs)",
+            ));
+        }
+        if self.material.is_smooth() && !im.is_smooth() {
+            return Err(bad(
+                "intruder.beta",
+                im.beta0,
+                "-1 in a smooth gas (a smooth gas carries no spins for its contacts)",
+            ));
+        }
+        if im.eps0 <= 0.0 {
+            return Err(bad("intruder.eps", im.eps0, "(0, 1] for MD"));
+        }
+        // one cell list for all: cells at least the largest contact distance wide. Beyond
+        // MAX_CELL_GROWTH times the gas's own cell width a neighbour scan costs over
+        // MAX_CELL_GROWTH^3 times a gas sphere's: refused (the DSMC takes any size ratio).
+        let max_reach = MAX_CELL_GROWTH * self.cell_target();
+        let max_ratio = if it.count >= 2 {
+            max_reach / self.sigma
+        } else {
+            2.0 * max_reach / self.sigma - 1.0
+        }
+        .min(if it.count >= 2 {
+            self.box_len / (3.0 * self.sigma)
+        } else {
+            2.0 * self.box_len / (3.0 * self.sigma) - 1.0
+        });
+        let s = im.size_ratio;
+        if !(s.is_finite() && s > 0.0 && s <= max_ratio) {
+            return Err(bad(
+                "intruder.size_ratio",
+                s,
+                format!(
+                    "(0, {max_ratio:.4}] for the MD at this density and box: its cells must be as wide as the \
+                     largest contact distance, and beyond {MAX_CELL_GROWTH} x the gas's cell width ({:.4}) or a \
+                     third of the box a neighbour scan costs over {} x a gas sphere's; use the DSMC for larger intruders",
+                    self.cell_target(),
+                    MAX_CELL_GROWTH.powi(3)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The gas's engine cell width: about [`CELL_SPACINGS`] mean interparticle spacings,
+    /// never less than `sigma`.
+    pub fn cell_target(&self) -> f64 {
+        (CELL_SPACINGS * self.density().powf(-1.0 / 3.0)).max(self.sigma)
+    }
+
+    /// Intruders `N0` and gas spheres `N - N0`.
+    pub fn intruder_count(&self) -> usize {
+        self.intruder.map_or(0, |i| i.count)
+    }
+
+    /// Packing fraction of all spheres, intruders with their own diameter (equals
+    /// [`MdConfig::packing_fraction`] without intruders).
+    pub fn total_packing_fraction(&self) -> f64 {
+        let n0 = self.intruder_count() as f64;
+        let s0 = self.intruder.map_or(1.0, |i| i.material.size_ratio);
+        let ng = self.particles as f64 - n0;
+        std::f64::consts::PI / 6.0 * self.sigma.powi(3) * (ng + n0 * s0.powi(3))
+            / self.box_len.powi(3)
+    }
+
     /// Number density `N / L^3`.
     pub fn density(&self) -> f64 {
         self.particles as f64 / self.box_len.powi(3)
     }
 
-    /// `phi = n pi sigma^3 / 6`.
+    /// `phi = n pi sigma^3 / 6` with every sphere counted as a gas sphere (the clock's: `g2`
+    /// and `D_E` of the gas at the number density of all spheres).
     pub fn packing_fraction(&self) -> f64 {
         self.density() * std::f64::consts::PI * self.sigma.powi(3) / 6.0
     }

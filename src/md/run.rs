@@ -5,13 +5,26 @@
 //! less, so that a batch holds a whole number of them); at every batch boundary all particles
 //! are brought to the current time, velocities and spins are rescaled together to `T = t0` and
 //! the total momentum is removed (pitfalls 1 and 2), and every event is predicted afresh.
+//!
+//! With intruders, `T`, `R`, the cumulants, the gas's MSD and the clock are the gas spheres'
+//! (the clock's `n` and `g2` are those of all `N` spheres counted as gas spheres, so that an
+//! intruder identical to the gas changes nothing). Rescaling applies the gas's factor to the
+//! intruders' velocities and spins too, and removes the total momentum `sum m_i v_i` (intruders
+//! with their mass). Displacements are measured relative to the mass-weighted centre of mass of
+//! all spheres (at rest: it is not the intruders' own sample mean, which would take `1/N0` off
+//! their MSD). The intruders' batch values ([`IntruderBatch`]) use their raw moments (no sample
+//! mean subtracted, for the same reason: at `N0 = 80` it would take 1.25 % off `T0`), and their
+//! ratios are taken of sums pooled over the batch's samples, each sample normalised by the gas's
+//! instantaneous `T` and `R` (a ratio per sample over `N0` intruders is biased by `O(1/N0)`:
+//! `-2/(3 N0)` in `a20` of a Maxwellian, `+2/(3 N0)` in `r0`).
 
-use super::engine::{Engine, EngineStats, Event, MdState};
+use super::engine::{Engine, EngineStats, Event, Intruders, MdState};
 use super::{MdConfig, MdError};
 use crate::dsmc::Control;
 use crate::model::vec3::{V3, dot, norm2};
 use crate::observe::{
-    Batch, BlockMoments, Counters, Histograms, MomentSums, ReplicaRecord, SeriesPoint, Snapshot,
+    Batch, BlockMoments, Counters, Histograms, IntruderBatch, MomentSums, ReplicaRecord,
+    SeriesPoint, Snapshot,
 };
 use std::sync::atomic::Ordering;
 
@@ -22,7 +35,10 @@ pub const SAMPLE_DTAU: f64 = 0.5;
 pub const DEFAULT_TC: f64 = 1e-5;
 /// Engine cells about this many mean interparticle spacings `n^(-1/3)` wide (never less than
 /// `sigma`): fastest in examples/md_bench.rs at the paper's density.
-const CELL_SPACINGS: f64 = 0.65;
+pub const CELL_SPACINGS: f64 = 0.65;
+/// With intruders the cells are at least the largest contact distance wide: up to this many
+/// times the gas's own cell width (a neighbour scan then costs up to its cube in gas scans).
+pub const MAX_CELL_GROWTH: f64 = 2.0;
 /// A sample interval with this many times the collisions of a homogeneous gas is a collapse.
 const STALL_FACTOR: f64 = 100.0;
 /// Homogeneity thresholds: window means of `|rho_k|^2/N` at the smallest `k` and of the cell
@@ -65,6 +81,21 @@ pub struct MdExtras {
     pub cells_per_side: usize,
     /// TC-model duration used, in mean free times.
     pub tc_time: f64,
+    /// The intruders' run facts (only with intruders).
+    pub intruders: Option<IntruderExtras>,
+}
+
+/// What an MD run with intruders records about them besides the batches.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct IntruderExtras {
+    /// `N0` and the concentration `x0 = N0/N`.
+    pub count: usize,
+    pub concentration: f64,
+    /// Collisions of an intruder with a gas sphere, and of two intruders.
+    pub intruder_gas_collisions: u64,
+    pub intruder_intruder_collisions: u64,
+    /// Packing fraction of all spheres with the intruders' own diameter.
+    pub packing_fraction_total: f64,
 }
 
 /// One run from its random initial state, with its extras.
@@ -111,6 +142,48 @@ struct BatchAcc {
     structure: f64,
     cellvar: f64,
     x2_by_lag: Vec<(f64, f64)>,
+    /// Intruders: sums over samples and intruders of `x, x^2, y, y^2, x y, z` (see
+    /// [`intruder_sums`]) and the count of terms; `<X0~^2>` by lag.
+    i_sums: [f64; 6],
+    i_terms: f64,
+    i_x2_by_lag: Vec<(f64, f64)>,
+}
+
+/// The intruders' constants in the driver.
+#[derive(Clone, Copy)]
+struct IntrCtx {
+    it: Intruders,
+    /// Both the gas and the intruder rough (the intruder's spin is then measured).
+    rough: bool,
+}
+
+/// One sample's sums over the intruders of `x = m0 v0^2/T`, `x^2`, `y = m0 q0 s0^2/R`, `y^2`,
+/// `x y` and `z = m0 q0 s0^2/T` (`T`, `R` the gas's at that instant, per unit gas mass):
+/// `<x> = 3 T0/T`, `<y> = 3 R0/R`, `<z> = 3 R0/T`, and pooled over a batch
+/// `a20 = 0.6 <x^2>/<x>^2 - 1`, `a02 = 0.6 <y^2>/<y>^2 - 1`, `a11 = <x y>/(<x><y>) - 1`.
+fn intruder_sums(ctx: &IntrCtx, gas: &Snapshot, v: &[V3], s: &[V3]) -> [f64; 6] {
+    let im = &ctx.it.material;
+    let kx = im.mass_ratio / gas.t;
+    let rot = gas.rot.filter(|_| ctx.rough);
+    let (ky, kz) = rot.map_or((0.0, 0.0), |r| {
+        let e = im.mass_ratio * im.q0;
+        (e / r.r_temp, e / gas.t)
+    });
+    let mut acc = [0.0; 6];
+    for (i, vi) in v.iter().enumerate() {
+        let x = kx * norm2(*vi);
+        acc[0] += x;
+        acc[1] += x * x;
+        if rot.is_some() {
+            let s2 = norm2(s[i]);
+            let y = ky * s2;
+            acc[2] += y;
+            acc[3] += y * y;
+            acc[4] += x * y;
+            acc[5] += kz * s2;
+        }
+    }
+    acc
 }
 
 /// The state of the driver between samples.
@@ -119,6 +192,10 @@ struct Driver<'a> {
     run: u64,
     eng: Engine,
     nf: f64,
+    /// Gas spheres `0..ng` (all `nf` spheres without intruders).
+    ng: usize,
+    ngf: f64,
+    intr: Option<IntrCtx>,
     /// `dtau/dt = kc sqrt(T)` and `X~ = kx X`.
     kc: f64,
     kx: f64,
@@ -134,10 +211,53 @@ struct Driver<'a> {
 }
 
 impl Driver<'_> {
+    /// Moment sums of the gas spheres.
     fn moments(&mut self) -> MomentSums {
-        let spin_on = self.spin_on;
+        let (spin_on, ng) = (self.spin_on, self.ng);
         let (v, s) = self.eng.velocities_and_spins();
-        moments(v, s, spin_on)
+        moments(&v[..ng], &s[..ng], spin_on)
+    }
+
+    /// The intruders' sums of one sample against the gas's `snap` ([`intruder_sums`]).
+    fn intruder_sums(&mut self, snap: &Snapshot) -> Option<[f64; 6]> {
+        let ctx = self.intr?;
+        let ng = self.ng;
+        let (v, s) = self.eng.velocities_and_spins();
+        Some(intruder_sums(&ctx, snap, &v[ng..], &s[ng..]))
+    }
+
+    /// The velocity to remove: the gas's mean without intruders, the centre-of-mass velocity
+    /// `sum m_i v_i / sum m_i` with them.
+    fn drift(&mut self, m: &MomentSums) -> V3 {
+        let Some(ctx) = self.intr else {
+            return m.v.map(|x| x / m.n);
+        };
+        let m0 = ctx.it.material.mass_ratio;
+        let ng = self.ng;
+        let v = self.eng.velocities();
+        let mut p = m.v;
+        for x in &v[ng..] {
+            for k in 0..3 {
+                p[k] += m0 * x[k];
+            }
+        }
+        let mass = m.n + m0 * (v.len() - ng) as f64;
+        p.map(|x| x / mass)
+    }
+
+    /// Displacement of the mass-weighted centre of mass of all spheres (with intruders).
+    fn cm_displacement(&self) -> V3 {
+        let m0 = self.intr.map_or(1.0, |c| c.it.material.mass_ratio);
+        let (mut s, mut mass) = ([0.0; 3], 0.0);
+        for i in 0..self.eng.len() {
+            let w = if i < self.ng { 1.0 } else { m0 };
+            let d = self.eng.displacement(i);
+            for k in 0..3 {
+                s[k] += w * d[k];
+            }
+            mass += w;
+        }
+        s.map(|x| x / mass)
     }
 
     fn t_internal(&self, m: &MomentSums) -> f64 {
@@ -145,7 +265,7 @@ impl Driver<'_> {
     }
 
     fn set_rate(&mut self) -> Result<(), MdError> {
-        let t = self.cfg.mass * self.eng.v2sum() / (3.0 * self.nf);
+        let t = self.cfg.mass * self.eng.v2sum() / (3.0 * self.ngf);
         if !(t.is_finite() && t > 0.0) {
             return Err(MdError::NonFinite {
                 run: self.run,
@@ -186,7 +306,7 @@ impl Driver<'_> {
             }
             self.tau = tau_e;
             if self.eng.step() == Event::Collision {
-                self.rate = self.kc * (self.cfg.mass * self.eng.v2sum() / (3.0 * self.nf)).sqrt();
+                self.rate = self.kc * (self.cfg.mass * self.eng.v2sum() / (3.0 * self.ngf)).sqrt();
                 // the TC duration follows the mean free time continuously: a collapse cools
                 // the gas by many decades within one sample
                 self.eng.set_tc(self.tc / self.rate);
@@ -236,14 +356,29 @@ impl Driver<'_> {
                 quantity: "rescaling factor",
             });
         }
-        let shift = m.v.map(|x| x / m.n);
+        let shift = self.drift(m);
         self.eng.rescale(lambda, shift);
         self.ln_v -= lambda.ln();
         self.set_rate()
     }
 
-    /// `sum_i |d_i - dbar|^2` of the displacements since the segment start (centre of mass removed).
-    fn msd_sum(&self) -> f64 {
+    /// `sum_i |d_i - dbar|^2` of the displacements since the segment start (centre of mass
+    /// removed) over the gas spheres, and over the intruders (with intruders).
+    fn msd_sum(&self) -> (f64, f64) {
+        if self.intr.is_some() {
+            let c = self.cm_displacement();
+            let (mut g, mut o) = (0.0, 0.0);
+            for i in 0..self.eng.len() {
+                let d = self.eng.displacement(i);
+                let x = norm2([d[0] - c[0], d[1] - c[1], d[2] - c[2]]);
+                if i < self.ng {
+                    g += x;
+                } else {
+                    o += x;
+                }
+            }
+            return (g, o);
+        }
         let (mut s2, mut s) = (0.0, [0.0; 3]);
         for i in 0..self.eng.len() {
             let d = self.eng.displacement(i);
@@ -252,7 +387,7 @@ impl Driver<'_> {
                 s[k] += d[k];
             }
         }
-        s2 - norm2(s) / self.nf
+        (s2 - norm2(s) / self.nf, 0.0)
     }
 
     /// `(|rho_k|^2/N averaged over the three axes at k = 2 pi/L, cell variance ratio)`.
@@ -320,19 +455,22 @@ pub fn run_md_from_state(
     }
     let n = cfg.particles;
     let nf = n as f64;
+    let n0 = cfg.intruder_count();
+    let ng = n - n0;
     let dens = cfg.density();
     let g2 = cfg.g2();
     let sqrt_pi = std::f64::consts::PI.sqrt();
     let coef = 4.0 * sqrt_pi * g2 * cfg.sigma.powi(2) * dens;
     let tc = cfg.tc_time.unwrap_or(super::DEFAULT_TC);
     let cell_target = CELL_SPACINGS * dens.powf(-1.0 / 3.0);
-    let eng = Engine::new(
+    let eng = Engine::with_intruders(
         cfg.material,
         cfg.sigma,
         cfg.box_len,
         cell_target,
         state,
         0.0,
+        cfg.intruder,
     )?;
     let init_s = clock.elapsed().as_secs_f64();
     let mut d = Driver {
@@ -340,6 +478,12 @@ pub fn run_md_from_state(
         run,
         eng,
         nf,
+        ng,
+        ngf: ng as f64,
+        intr: cfg.intruder.map(|it| IntrCtx {
+            it,
+            rough: !cfg.material.is_smooth() && !it.material.is_smooth(),
+        }),
         kc: coef / cfg.mass.sqrt(),
         kx: coef / std::f64::consts::SQRT_2,
         tc,
@@ -352,7 +496,7 @@ pub fn run_md_from_state(
     };
     d.set_rate()?;
     // the initial temperature is t0 up to round-off; the physical clock starts from it
-    d.ln_v = 0.5 * (cfg.t0 / (cfg.mass * d.eng.v2sum() / (3.0 * nf))).ln();
+    d.ln_v = 0.5 * (cfg.t0 / (cfg.mass * d.eng.v2sum() / (3.0 * d.ngf))).ln();
 
     let spb = ((cfg.batch / SAMPLE_DTAU).ceil() as usize).max(1);
     let dts = cfg.batch / spb as f64;
@@ -373,6 +517,8 @@ pub fn run_md_from_state(
     let mut batch_index = 0usize;
     let mut batch_ln_t0 = 0.0;
     let mut lag_sum: Vec<(f64, f64)> = vec![(0.0, 0.0); spb];
+    let mut lag_sum0: Vec<(f64, f64)> = vec![(0.0, 0.0); spb];
+    let mut batch_icoll = 0u64;
     let mut prev: Vec<V3> = vec![[0.0; 3]; n];
     let mut hom = Homogeneity {
         structure_poisson: 1.0,
@@ -405,6 +551,7 @@ pub fn run_md_from_state(
             since_rescale = 0;
             m = d.moments();
             batch_ln_t0 = 2.0 * d.ln_v + (d.t_internal(&m) / cfg.t0).ln();
+            batch_icoll = d.eng.stats.intruder_collisions;
         }
         let target = d.tau + dts;
         let before = d.eng.stats.collisions;
@@ -454,7 +601,13 @@ pub fn run_md_from_state(
         if cfg.distributions {
             let (v, s) = d.eng.velocities_and_spins();
             let spin = d.spin_on && !s.is_empty();
-            hist.add(v.len(), |i| v[i], |i| if spin { s[i] } else { [0.0; 3] });
+            hist.add(ng, |i| v[i], |i| if spin { s[i] } else { [0.0; 3] });
+        }
+        if let Some(sums) = d.intruder_sums(&snap) {
+            for (acc, x) in batch.i_sums.iter_mut().zip(sums) {
+                *acc += x;
+            }
+            batch.i_terms += n0 as f64;
         }
         batch.t += (point.log10_t * std::f64::consts::LN_10).exp();
         batch.a20 += snap.a20;
@@ -466,29 +619,74 @@ pub fn run_md_from_state(
         let (sk, cv) = d.homogeneity();
         batch.structure += sk;
         batch.cellvar += cv;
-        batch
-            .x2_by_lag
-            .push((batch.samples as f64 * dts, d.msd_sum() / nf * kx2));
+        let (x2, x20) = d.msd_sum();
+        let lag = batch.samples as f64 * dts;
+        batch.x2_by_lag.push((lag, x2 / d.ngf * kx2));
+        if n0 > 0 {
+            batch.i_x2_by_lag.push((lag, x20 / n0 as f64 * kx2));
+        }
         if batch.samples < spb {
             continue;
         }
         // --- close the batch and its MSD segment
         let k = batch.samples as f64;
         let tau_len = k * dts;
-        let mut dbar = [0.0; 3];
-        for i in 0..n {
-            let x = d.eng.displacement(i);
-            for a in 0..3 {
-                dbar[a] += x[a] / nf;
+        let dbar = if n0 > 0 {
+            d.cm_displacement()
+        } else {
+            let mut dbar = [0.0; 3];
+            for i in 0..n {
+                let x = d.eng.displacement(i);
+                for a in 0..3 {
+                    dbar[a] += x[a] / nf;
+                }
             }
-        }
-        let mut seg_q = 0.0;
+            dbar
+        };
+        let (mut seg_q, mut seg_q0) = (0.0, 0.0);
         for (i, p) in prev.iter_mut().enumerate() {
             let x = d.eng.displacement(i);
             let x = [x[0] - dbar[0], x[1] - dbar[1], x[2] - dbar[2]];
-            seg_q += norm2(x) + 2.0 * dot(x, *p);
+            let q = norm2(x) + 2.0 * dot(x, *p);
+            if i < ng {
+                seg_q += q;
+            } else {
+                seg_q0 += q;
+            }
             *p = x;
         }
+        let intruder = d.intr.map(|ctx| {
+            let im = &ctx.it.material;
+            let [x, x2, y, y2, xy, z] = batch.i_sums.map(|a| a / batch.i_terms);
+            let t0t = x / 3.0;
+            let rot = ctx.rough.then(|| {
+                [
+                    y / 3.0,
+                    z / 3.0,
+                    z / x,
+                    0.6 * y2 / (y * y) - 1.0,
+                    xy / (x * y) - 1.0,
+                ]
+            });
+            let icoll = d.eng.stats.intruder_collisions - batch_icoll;
+            // the Maxwellian intruder–gas rate at the gas's own density (1 - x0) N/L^3, in
+            // units of the clock's 1/tau_c
+            let nu01 = im.cross_section
+                * (0.5 * (1.0 + 1.0 / (t0t * im.mass_ratio))).sqrt()
+                * (ng as f64 / nf);
+            IntruderBatch {
+                t0_over_t: t0t,
+                r0_over_r: rot.map(|x| x[0]),
+                r0_over_t: rot.map(|x| x[1]),
+                r0: rot.map(|x| x[2]),
+                a20: 0.6 * x2 / (x * x) - 1.0,
+                a02: rot.map(|x| x[3]),
+                a11: rot.map(|x| x[4]),
+                d0_over_de: (batch_index > 0)
+                    .then(|| 2.0 / 9.0 * seg_q0 / n0 as f64 * kx2 / tau_len),
+                nu_over_nu01: icoll as f64 / (n0 as f64 * tau_len) / nu01,
+            }
+        });
         let ln_t1 = point.log10_t * std::f64::consts::LN_10;
         let rot = d.spin_on.then(|| batch.rot.map(|x| x / k));
         rec.batches.push(Batch {
@@ -500,9 +698,9 @@ pub fn run_md_from_state(
             a11: rot.map(|x| x[2]),
             bbar: rot.map(|x| x[3]),
             zeta_star: -0.75 * (ln_t1 - batch_ln_t0) / tau_len,
-            d_over_de: (batch_index > 0).then(|| 2.0 / 9.0 * seg_q / nf * kx2 / tau_len),
+            d_over_de: (batch_index > 0).then(|| 2.0 / 9.0 * seg_q / d.ngf * kx2 / tau_len),
             d_over_de_gk: None,
-            intruder: None,
+            intruder,
         });
         hom.per_batch.push((batch.structure / k, batch.cellvar / k));
         if cfg.distributions {
@@ -513,12 +711,17 @@ pub fn run_md_from_state(
             acc.0 += x.0;
             acc.1 += x.1;
         }
+        for (acc, x) in lag_sum0.iter_mut().zip(&batch.i_x2_by_lag) {
+            acc.0 += x.0;
+            acc.1 += x.1;
+        }
         batch = BatchAcc::default();
         batch_index += 1;
         d.eng.reset_displacements();
         d.rescale(&m)?;
         since_rescale = 0;
         batch_ln_t0 = ln_t1;
+        batch_icoll = d.eng.stats.intruder_collisions;
         let window_pp = 2.0 * (d.eng.stats.collisions - window_start_coll) as f64 / nf;
         if window_pp >= cfg.window {
             c.window_collisions_pp = window_pp;
@@ -528,6 +731,9 @@ pub fn run_md_from_state(
     if batch_index > 0 {
         let b = batch_index as f64;
         rec.msd_lag = lag_sum.iter().map(|(t, x)| (t / b, x / b)).collect();
+        if n0 > 0 {
+            rec.intruder_msd_lag = lag_sum0.iter().map(|(t, x)| (t / b, x / b)).collect();
+        }
         hom.structure_kmin = hom.per_batch.iter().map(|x| x.0).sum::<f64>() / b;
         hom.cell_variance = hom.per_batch.iter().map(|x| x.1).sum::<f64>() / b;
     }
@@ -535,6 +741,7 @@ pub fn run_md_from_state(
         && hom.cell_variance < MAX_CELL_VARIANCE * hom.cell_variance_poisson;
     c.steps = sample;
     c.collisions = d.eng.stats.collisions;
+    c.intruder_collisions = d.eng.stats.intruder_collisions;
     c.window_tau = rec.batches.iter().map(|b| b.tau_len).sum();
     if c.window_collisions_pp == 0.0 && in_window {
         c.window_collisions_pp = 2.0 * (d.eng.stats.collisions - window_start_coll) as f64 / nf;
@@ -549,6 +756,13 @@ pub fn run_md_from_state(
         g2,
         cells_per_side: d.eng.cells_per_side(),
         tc_time: tc,
+        intruders: cfg.intruder.map(|it| IntruderExtras {
+            count: it.count,
+            concentration: it.count as f64 / nf,
+            intruder_gas_collisions: d.eng.stats.intruder_collisions,
+            intruder_intruder_collisions: d.eng.stats.intruder_pairs,
+            packing_fraction_total: cfg.total_packing_fraction(),
+        }),
     };
     Ok((rec, extras))
 }
