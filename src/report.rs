@@ -282,7 +282,7 @@ fn md_block(out: &Outcome, warnings: &mut Vec<String>) -> Option<Value> {
             out.md.len()
         ));
     }
-    Some(json!({
+    let mut block = json!({
         "packing_fraction": first.packing_fraction,
         "g2_carnahan_starling": first.g2,
         "cells_per_side": first.cells_per_side,
@@ -290,7 +290,35 @@ fn md_block(out: &Outcome, warnings: &mut Vec<String>) -> Option<Value> {
         "homogeneous": inhomogeneous == 0,
         "homogeneity_test": "window mean of |rho_k|^2/N at k = 2 pi/L below 2 and cell-occupation variance below 1.5 x its Poisson value",
         "runs": runs,
-    }))
+    });
+    if let (Some(it), Value::Object(b)) = (&first.intruders, &mut block) {
+        let sum = |f: fn(&crate::md::IntruderExtras) -> u64| -> u64 {
+            out.md
+                .iter()
+                .filter_map(|x| x.intruders.as_ref())
+                .map(f)
+                .sum()
+        };
+        if it.concentration > 0.05 {
+            warnings.push(format!(
+                "MD intruder concentration x0 = {:.3}: the gas feels the intruders at this concentration; this is not the tracer limit the DSMC and the theory describe",
+                it.concentration
+            ));
+        }
+        b.insert(
+            "intruders".into(),
+            json!({
+                "count": it.count,
+                "concentration_x0": it.concentration,
+                "packing_fraction_with_intruders": it.packing_fraction_total,
+                "intruder_gas_collisions": sum(|x| x.intruder_gas_collisions),
+                "intruder_intruder_collisions": sum(|x| x.intruder_intruder_collisions),
+                "finite_concentration": "the intruders are among the MD's spheres: every intruder-gas collision changes both spheres (the gas feels the intruders, an O(x0) effect on the gas), and intruders meet each other, touching at sigma0 and colliding by the equal-sphere rule with eps0, beta0, q0",
+                "clock": "tau, D_E and the gas's T, R, cumulants and D are those of the gas spheres (n and g2 of all N spheres counted as gas spheres, so that an identical intruder changes nothing); nu_over_nu01 counts intruder-gas collisions against the Maxwellian rate at the gas's density (1 - x0) N / L^3",
+            }),
+        );
+    }
+    Some(block)
 }
 
 /// The whole result file of a run.
