@@ -14,7 +14,9 @@ use std::path::PathBuf;
 pub struct CompareArgs {
     /// Scene file (its `method` is ignored; an `md.box_len` sets the MD box, else the box
     /// follows from `particles` and `density`). Default: the embedded default scene with the
-    /// paper's MD box (8000 spheres, box 132).
+    /// paper's MD box (8000 spheres, box 132). With an `intruder` object, the MD puts its
+    /// `count` (default 80) among its spheres and the DSMC runs its own default number of
+    /// tracer-limit intruders; the intruders' rows join the table.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Markdown table (a JSON file with both results is written beside it, `.json`).
@@ -28,6 +30,22 @@ pub struct CompareArgs {
 }
 
 const QUANTITIES: [&str; 7] = ["r", "a20", "a02", "a11", "bbar", "zeta_star", "D_over_DE"];
+
+/// The intruders' rows (measured keys of DESIGN.md), each with its theory keys; a row appears
+/// when either result measured it.
+type TheoryKeys = &'static [(&'static str, &'static str)];
+const INTRUDER_QUANTITIES: [(&str, TheoryKeys); 4] = [
+    ("T0_over_T", &[("T0_over_T_maxwell", "Maxwell")]),
+    ("R0_over_R", &[("R0_over_R_maxwell", "Maxwell")]),
+    ("r0", &[]),
+    (
+        "D0_over_D",
+        &[
+            ("D0_over_D_galerkin", "Galerkin"),
+            ("D0_over_D_sonine", "Sonine"),
+        ],
+    ),
+];
 
 fn scenes(a: &CompareArgs) -> Result<(SceneFile, SceneFile), String> {
     let text = match &a.config {
@@ -59,6 +77,10 @@ fn scenes(a: &CompareArgs) -> Result<(SceneFile, SceneFile), String> {
     }
     let mut dsmc = base;
     dsmc.method = Some(Method::Dsmc);
+    if let Some(i) = dsmc.intruder.as_mut() {
+        // the MD's count is a concentration; the DSMC's tracers take its own default
+        i.count = None;
+    }
     if let Some(m) = dsmc.md.take() {
         // the same number density as the MD box
         let n = dsmc.particles.unwrap_or(8000) as f64;
@@ -78,32 +100,37 @@ fn cell(v: &Value) -> String {
     }
 }
 
-/// The side-by-side table of two results.
+/// `MD − DSMC` and it in combined standard errors.
+fn difference(a: &Value, b: &Value) -> (String, String) {
+    match (
+        a["mean"].as_f64(),
+        b["mean"].as_f64(),
+        a["stderr"].as_f64(),
+        b["stderr"].as_f64(),
+    ) {
+        (Some(x), Some(y), Some(sx), Some(sy)) => {
+            let se = (sx * sx + sy * sy).sqrt();
+            (
+                format!("{:+.5}", y - x),
+                if se > 0.0 {
+                    format!("{:.1}", (y - x) / se)
+                } else {
+                    "—".into()
+                },
+            )
+        }
+        _ => ("—".into(), "—".into()),
+    }
+}
+
+/// The side-by-side table of two results (the intruders' rows where either measured them).
 pub fn table(d: &Value, m: &Value) -> String {
     let mut out = String::new();
     out.push_str("| quantity | DSMC (Boltzmann) | MD | MD − DSMC | in combined stderr | theory (Galerkin / Sonine) |\n");
     out.push_str("| --- | --- | --- | --- | --- | --- |\n");
     for q in QUANTITIES {
         let (a, b) = (&d["measured"][q], &m["measured"][q]);
-        let diff = match (
-            a["mean"].as_f64(),
-            b["mean"].as_f64(),
-            a["stderr"].as_f64(),
-            b["stderr"].as_f64(),
-        ) {
-            (Some(x), Some(y), Some(sx), Some(sy)) => {
-                let se = (sx * sx + sy * sy).sqrt();
-                (
-                    format!("{:+.5}", y - x),
-                    if se > 0.0 {
-                        format!("{:.1}", (y - x) / se)
-                    } else {
-                        "—".into()
-                    },
-                )
-            }
-            _ => ("—".into(), "—".into()),
-        };
+        let diff = difference(a, b);
         let th = &d["theory"];
         let theory = match q {
             "D_over_DE" => th["D_over_DE_galerkin"]
@@ -117,6 +144,28 @@ pub fn table(d: &Value, m: &Value) -> String {
                 .map(|x| format!("{x:.5} (Sonine)")),
             _ => th["sonine"][q].as_f64().map(|x| format!("{x:.5} (Sonine)")),
         };
+        out.push_str(&format!(
+            "| {q} | {} | {} | {} | {} | {} |\n",
+            cell(a),
+            cell(b),
+            diff.0,
+            diff.1,
+            theory.unwrap_or_else(|| "—".into())
+        ));
+    }
+    for (q, keys) in INTRUDER_QUANTITIES {
+        let (a, b) = (&d["measured"][q], &m["measured"][q]);
+        if a.is_null() && b.is_null() {
+            continue;
+        }
+        let diff = difference(a, b);
+        // the DSMC's theory (the tracer limit), else the MD result's
+        let theory = keys.iter().find_map(|(k, label)| {
+            [&d["theory"][*k], &m["theory"][*k]]
+                .into_iter()
+                .find_map(Value::as_f64)
+                .map(|x| format!("{x:.5} ({label})"))
+        });
         out.push_str(&format!(
             "| {q} | {} | {} | {} | {} | {} |\n",
             cell(a),
@@ -184,6 +233,20 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
         sd.replicas,
         sd.collisions_per_particle,
     );
+    if let Some(i) = &sm.intruder {
+        md_text.push_str(&format!(
+            "Intruders: m0/m = {}, sigma0/sigma = {}, q0 = {}, eps0 = {}, beta0 = {}. MD: {} intruders among its {} spheres (x0 = {:.4}; the gas feels them, and they meet each other); DSMC: {} tracer-limit intruders per replica.\n\n",
+            i.mass_ratio,
+            i.size_ratio,
+            i.q,
+            i.eps,
+            i.beta,
+            i.count,
+            sm.particles,
+            i.count as f64 / sm.particles as f64,
+            sd.intruder.map_or(0, |x| x.count),
+        ));
+    }
     md_text.push_str(&table(d, m));
     let both = json!({ "dsmc": d, "md": m });
     match &a.out {
