@@ -671,9 +671,8 @@ pub fn run_md_from_state(
             let icoll = d.eng.stats.intruder_collisions - batch_icoll;
             // the Maxwellian intruder–gas rate at the gas's own density (1 - x0) N/L^3, in
             // units of the clock's 1/tau_c
-            let nu01 = im.cross_section
-                * (0.5 * (1.0 + 1.0 / (t0t * im.mass_ratio))).sqrt()
-                * (ng as f64 / nf);
+            let nu01 =
+                im.cross_section * (0.5 * (1.0 + t0t / im.mass_ratio)).sqrt() * (ng as f64 / nf);
             IntruderBatch {
                 t0_over_t: t0t,
                 r0_over_r: rot.map(|x| x[0]),

@@ -171,11 +171,19 @@ fn elastic_mixture_keeps_energy_momentum_and_contact_distances() {
 /// R = 0.3 T), reach equipartition: T0/T and R0/R at their equilibrium values within 3 standard
 /// errors (batch means after a transient of 60 collisions per sphere). The total momentum is
 /// held at zero, so the exact equilibrium is `T0/T = (1 - m0/M)/(1 - m/M)` (`M` the total mass:
-/// 0.2 % below 1 here), `R0/R = 1`. Two intruders: heavy, large, rough and light, small, smooth.
+/// 0.2 % below 1 here), `R0/R = 1`. Three intruders: heavy, large, rough; light, small, smooth;
+/// heavy, of the gas's size, rough. For the last the gas is Maxwellian and the pair's contact
+/// value is the gas's `g2`, so the collision rate is the Maxwellian `nu01` at the measured
+/// `T0/T`: `nu/nu01 = 1` within 3 standard errors plus 0.005 (Carnahan–Starling's `g2` at this
+/// packing).
 #[test]
 fn elastic_intruder_reaches_equipartition() {
     let gas = Material::new(1.0, 1.0, 0.4).unwrap();
-    for (m0, s0, q0, beta0, seed) in [(4.0, 1.5, 0.25, 1.0, 11), (0.3, 0.7, 0.6, -1.0, 12)] {
+    for (m0, s0, q0, beta0, seed) in [
+        (4.0, 1.5, 0.25, 1.0, 11),
+        (0.3, 0.7, 0.6, -1.0, 12),
+        (6.0, 1.0, 0.25, 1.0, 13),
+    ] {
         let (n, n0) = (1000, 100);
         let it = intruders(&gas, m0, s0, q0, 1.0, beta0, n0);
         let mut cfg = config(gas, n, 0.05, seed, Some(it));
@@ -212,6 +220,10 @@ fn elastic_intruder_reaches_equipartition() {
                     .iter()
                     .all(|b| b.intruder.unwrap().r0_over_r.is_none())
             );
+        }
+        if s0 == 1.0 {
+            let nu = est(&recs, |b| b.intruder.map(|i| i.nu_over_nu01));
+            assert_close("nu/nu01", nu, 1.0, 3.0, 0.005);
         }
         // elastic: the intruder's own velocity cumulant is that of a Maxwellian
         let a20 = est(&recs, |b| b.intruder.map(|i| i.a20));
