@@ -38,54 +38,39 @@ pub(super) struct BatchAcc {
     pub(super) intruder: IntruderAcc,
 }
 
-/// The intruders' part of a batch accumulator: sums of the step values of
-/// [`intruder_values`], the collisions, and the MSD against lag.
+/// The intruders' part of a batch accumulator: their moment sums and the gas's temperatures
+/// over the batch's steps ([`intruder_sample`]), the collisions, and the MSD against lag. The
+/// ratios are taken of the pooled sums at the batch's end: a ratio per step over a handful of
+/// intruders would carry a bias of order `1/N0` (e.g. `-2/(3 N0)` in `a20`); pooled over the
+/// batch, of order `1/(N0 steps)`.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(super) struct IntruderAcc {
     pub(super) steps: usize,
-    pub(super) sums: [f64; 7],
+    pub(super) sums: [f64; 8],
     pub(super) collisions: u64,
     pub(super) x2_by_lag: Vec<(f64, f64)>,
 }
 
-/// One instant's intruder values (`T0/T, R0/R, R0/T, R0/T0, a20, a02, a11`; the spin ones 0
-/// without intruder spins) from their moment sums and the gas's snapshot. Not centred: the
-/// intruders' temperature is their energy in the gas's frame (their mean velocity is not
-/// conserved, and removing it would remove a degree of freedom from a handful of intruders).
-pub(super) fn intruder_values(
-    m: &MomentSums,
-    gas: &Snapshot,
-    im: &IntruderMaterial,
-    spin: bool,
-) -> [f64; 7] {
-    let n = m.n;
-    let (mv2, mv4) = (m.v2 / n, m.v4 / n);
-    let t0 = im.mass_ratio * mv2 / 3.0;
-    let mut out = [
-        t0 / gas.t,
-        0.0,
-        0.0,
-        0.0,
-        0.6 * mv4 / (mv2 * mv2) - 1.0,
-        0.0,
-        0.0,
-    ];
-    if spin {
-        let ms2 = m.s2 / n;
-        let r0 = im.q0 * im.mass_ratio * ms2 / 3.0;
-        // the gas's R: q <s^2>/3, from its snapshot (0 without gas spins: R0/R undefined)
-        let r = gas.rot.map_or(f64::NAN, |x| x.r_temp);
-        out[1] = r0 / r;
-        out[2] = r0 / gas.t;
-        out[3] = r0 / t0;
-        out[5] = 0.6 * (m.s4 / n) / (ms2 * ms2) - 1.0;
-        out[6] = (m.v2s2 / n) / (mv2 * ms2) - 1.0;
-    }
-    out
+/// One step's intruder sample: `[n0, sum v0^2, sum v0^4, sum s0^2, sum s0^4, sum v0^2 s0^2]`
+/// (not centred: the intruders' temperature is their energy in the gas's frame, whose mean
+/// velocity is removed every step; the intruders' own mean is not conserved, and removing it
+/// would take a degree of freedom from a handful of intruders) and the gas's `T` and `R`
+/// (internal units, 0 without gas spins) at the same instant.
+pub(super) fn intruder_sample(m: &MomentSums, gas: &Snapshot) -> [f64; 8] {
+    [
+        m.n,
+        m.v2,
+        m.v4,
+        m.s2,
+        m.s4,
+        m.v2s2,
+        gas.t,
+        gas.rot.map_or(0.0, |r| r.r_temp),
+    ]
 }
 
 impl IntruderAcc {
-    pub(super) fn add_step(&mut self, vals: &[f64; 7], collisions: u64, msd: Option<(f64, f64)>) {
+    pub(super) fn add_step(&mut self, vals: &[f64; 8], collisions: u64, msd: Option<(f64, f64)>) {
         self.steps += 1;
         for (a, x) in self.sums.iter_mut().zip(vals) {
             *a += x;
@@ -108,17 +93,22 @@ impl IntruderAcc {
         d0_over_de: Option<f64>,
     ) -> IntruderBatch {
         let k = self.steps.max(1) as f64;
-        let mean = self.sums.map(|x| x / k);
+        let [n, v2, v4, s2, s4, v2s2, t, r] = self.sums;
+        let (mv2, ms2) = (v2 / n, s2 / n);
+        let (t, r) = (t / k, r / k);
+        let t0 = im.mass_ratio * mv2 / 3.0;
+        let r0 = im.q0 * im.mass_ratio * ms2 / 3.0;
+        let t0_over_t = t0 / t;
         let nu = self.collisions as f64 / count as f64 / tau;
-        let nu01 = im.cross_section * (0.5 * (1.0 + mean[0] / im.mass_ratio)).sqrt();
+        let nu01 = im.cross_section * (0.5 * (1.0 + t0_over_t / im.mass_ratio)).sqrt();
         IntruderBatch {
-            t0_over_t: mean[0],
-            r0_over_r: (spin && gas_spin).then_some(mean[1]),
-            r0_over_t: spin.then_some(mean[2]),
-            r0: spin.then_some(mean[3]),
-            a20: mean[4],
-            a02: spin.then_some(mean[5]),
-            a11: spin.then_some(mean[6]),
+            t0_over_t,
+            r0_over_r: (spin && gas_spin).then(|| r0 / r),
+            r0_over_t: spin.then(|| r0 / t),
+            r0: spin.then(|| r0 / t0),
+            a20: 0.6 * (v4 / n) / (mv2 * mv2) - 1.0,
+            a02: spin.then(|| 0.6 * (s4 / n) / (ms2 * ms2) - 1.0),
+            a11: spin.then(|| (v2s2 / n) / (mv2 * ms2) - 1.0),
             d0_over_de,
             nu_over_nu01: nu / nu01,
         }

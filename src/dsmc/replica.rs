@@ -1,7 +1,7 @@
 //! A replica's stepping: its serialisable state between steps and the loop that steps the blocks,
 //! combines their reports, guards against non-finite values and sets the next step's transform.
 
-use super::batch::{BatchAcc, intruder_values, simpson, steps_per_batch};
+use super::batch::{BatchAcc, intruder_sample, simpson, steps_per_batch};
 use super::config::{Control, Drive, DsmcConfig, RunError};
 use super::init::{initial_gas, initial_intruders};
 use super::layout::{Layout, views};
@@ -421,7 +421,7 @@ impl Replica {
                 }
                 (
                     ic,
-                    intruder_values(&im, &snap, &ic.material, ic.spin),
+                    intruder_sample(&im, &snap),
                     coll,
                     x2,
                     seg_q,
@@ -441,7 +441,7 @@ impl Replica {
                 Some("tracer displacements")
             } else if intr
                 .as_ref()
-                .is_some_and(|(_, v, _, x2, _)| !(v[0].is_finite() && x2.is_finite()))
+                .is_some_and(|(_, v, _, x2, _)| !(v[1].is_finite() && x2.is_finite()))
             {
                 Some("intruder velocities or displacements")
             } else {
