@@ -8,6 +8,7 @@
 pub mod basis;
 pub mod closed;
 pub mod galerkin;
+pub mod intruder;
 mod linalg;
 pub mod moments;
 pub mod poly;

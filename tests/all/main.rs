@@ -31,6 +31,7 @@ mod target;
 mod theory_block;
 mod theory_closed;
 mod theory_galerkin;
+mod theory_intruder;
 mod theory_sonine;
 mod theory_vs_dsmc;
 mod thermostat;
