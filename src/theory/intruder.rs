@@ -1,6 +1,7 @@
 //! Theory of an intruder (impurity) in the tracer limit: the Maxwellian two-temperature `T0/T`,
 //! `R0/T`, the first-Sonine `D0`, the collision frequency `nu01` and the JSON block of these
-//! (PHYSICS.md, *Intruders*). The Galerkin `D0` is [`galerkin`] (file `intruder_galerkin.rs`).
+//! (PHYSICS.md, *Intruders*). The Galerkin `D0` is [`galerkin`] (file `intruder_galerkin.rs`);
+//! [`intruder_block`] gathers all of it as JSON keys for a run's `theory` object.
 //!
 //! Conventions. Gas `m = 1`, `sigma = 1`, `T = 1`, `g2 n sigma^2 = 1`; the intruder is a
 //! [`IntruderMaterial`] (`m0 = mass_ratio`, `sigma0 = size_ratio`, `q0`, `eps0`, `beta0` against

@@ -49,6 +49,7 @@ fn identical_intruder_block_is_the_gas() {
             "T0_over_T_maxwell",
             "R0_over_R_maxwell",
             "D0_over_D_sonine",
+            "D0_over_D_galerkin",
             "nu01_over_nu_maxwell",
             "intruder_mimicry_mass_ratio",
         ] {
@@ -56,6 +57,42 @@ fn identical_intruder_block_is_the_gas() {
             assert!((v - 1.0).abs() < 1e-12, "{mode:?} {k} = {v}");
         }
         assert_eq!(b["intruder_near_critical"], Value::Bool(false));
+        let by_order = b["D0_over_D_galerkin_by_order"].as_array().unwrap();
+        assert_eq!(by_order.len(), 4, "rough: orders 0..=3");
+        for v in by_order {
+            assert!((v.as_f64().unwrap() - 1.0).abs() < 1e-12, "{b}");
+        }
+        assert!(b["D0_over_D_galerkin_truncation"].as_f64().unwrap() < 1e-12);
+    }
+}
+
+/// The paper's gas point (eps = beta = 0.9, q = 0.4), size ratio 1, m0/m from 0.01 to 100: the
+/// Galerkin D0/D is finite and positive at every mass, its truncation estimate is stated, and
+/// for the masses that are not near critical the Galerkin and first-Sonine values agree to
+/// within 5 % (they differ by the non-Maxwellian correction of the intruder's velocity
+/// distribution, a few per cent as for self-diffusion: PHYSICS.md).
+#[test]
+fn paper_point_mass_sweep() {
+    let g = gas(0.9, 0.9);
+    for m0 in [0.01, 0.1, 0.5, 1.0, 2.0, 10.0, 100.0] {
+        let im = IntruderMaterial::new(&g, m0, 1.0, 0.4, 0.9, 0.9).unwrap();
+        let b = intruder_block(
+            TheoryMode::Hcs,
+            0.9,
+            0.9,
+            0.4,
+            &im,
+            IntruderNoise::None,
+            None,
+        );
+        check_shape(&b);
+        let gal = b["D0_over_D_galerkin"].as_f64().unwrap();
+        let son = b["D0_over_D_sonine"].as_f64().unwrap();
+        let trunc = b["D0_over_D_galerkin_truncation"].as_f64().unwrap();
+        assert!(gal > 0.0 && trunc.is_finite(), "{m0}: {b}");
+        if b["intruder_near_critical"] == Value::Bool(false) {
+            assert!((gal / son - 1.0).abs() < 0.05, "{m0}: {gal} vs {son}");
+        }
     }
 }
 
