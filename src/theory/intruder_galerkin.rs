@@ -329,10 +329,18 @@ fn gas_weights(given: Option<&Coefficients>) -> (Lin, usize) {
     }
 }
 
-/// The intruder's Galerkin `D0/D_E`, grown order by order until the last order changes it by
-/// less than `tolerance` (relative, judged from order 2 on) or to the cap (module docs).
-#[allow(clippy::too_many_arguments)]
-pub fn d0_over_de(
+/// Everything a point needs besides the basis: the checked material, its temperatures, the
+/// map's numbers, the gas's `zeta~ = zeta/nu0` and the white-noise strength of the intruder's
+/// Laplacian term (module docs).
+struct Setup {
+    im: IntruderMaterial,
+    temps: Temperatures,
+    p: Point,
+    zeta: f64,
+    noise_strength: f64,
+}
+
+fn setup(
     mode: TheoryMode,
     eps: f64,
     beta: f64,
@@ -340,11 +348,9 @@ pub fn d0_over_de(
     im: &IntruderMaterial,
     noise: IntruderNoise,
     given: Option<&Coefficients>,
-    tolerance: f64,
-) -> Result<Solution, TheoryError> {
+) -> Result<Setup, TheoryError> {
     let im = super::checked_material(eps, beta, q, im)?;
     let temps = super::temperatures(mode, eps, beta, q, &im, noise, given)?;
-    let smooth = im.is_smooth();
     let m0 = im.mass_ratio;
     let theta = temps.t0_over_t;
     let tau = (theta / m0).sqrt();
@@ -361,13 +367,42 @@ pub fn d0_over_de(
         rate: im.cross_section * (1.0 + tau * tau).sqrt() / 2f64.sqrt(),
     };
     let zeta = 8.0 / 3.0 * (2.0 * std::f64::consts::PI).sqrt() * temps.gas.zeta_star;
-    let noise_strength = match noise {
+    let heat = match noise {
         IntruderNoise::EqualPower => 1.0,
         IntruderNoise::SameKicks => m0,
         IntruderNoise::None => 0.0,
-    } / theta
-        * zeta
-        / 4.0;
+    };
+    Ok(Setup {
+        im,
+        temps,
+        p,
+        zeta,
+        noise_strength: heat / theta * zeta / 4.0,
+    })
+}
+
+/// The intruder's Galerkin `D0/D_E`, grown order by order until the last order changes it by
+/// less than `tolerance` (relative, judged from order 2 on) or to the cap (module docs).
+#[allow(clippy::too_many_arguments)]
+pub fn d0_over_de(
+    mode: TheoryMode,
+    eps: f64,
+    beta: f64,
+    q: f64,
+    im: &IntruderMaterial,
+    noise: IntruderNoise,
+    given: Option<&Coefficients>,
+    tolerance: f64,
+) -> Result<Solution, TheoryError> {
+    let Setup {
+        im,
+        temps,
+        p,
+        zeta,
+        noise_strength,
+    } = setup(mode, eps, beta, q, im, noise, given)?;
+    let smooth = im.is_smooth();
+    let tau = p.tau;
     let (x, n_weights) = gas_weights(given);
     let cap = if smooth { MAX_ORDER_SMOOTH } else { MAX_ORDER };
     let basis = basis::up_to(cap, smooth);
@@ -712,5 +747,148 @@ mod tests {
             c.value.is_finite() && (c.value / a.value - 1.0).abs() < 0.05,
             "{c:?} {a:?}"
         );
+    }
+
+    /// The engine's map, layout, rate and drift/noise against the Maxwellian temperature theory
+    /// (an independent derivation: PHYSICS.md's energy formulas): at the Maxwellian `T0, R0`
+    /// the generator's averages of `c^2` and `w^2` vanish, `<L c^2> = <L w^2> = 0` (1e-12
+    /// relative to the collisional part or to the rate factor, whichever is larger: under white
+    /// noise the spin balance is zero term by term), for unequal masses, sizes, inertias and coefficients,
+    /// in the HCS and with every noise.
+    #[test]
+    fn the_maxwellian_temperatures_are_stationary_under_the_engine() {
+        use crate::theory::poly::integrate;
+        let gas = Material::new(0.8, 0.5, Q).unwrap();
+        for (m0, s0, q0, eps0, beta0) in [
+            (0.05, 0.5, 0.3, 0.7, 0.2),
+            (3.0, 2.0, 0.6, 0.9, 0.8),
+            (20.0, 1.0, 0.1, 0.5, -0.4),
+        ] {
+            let im = IntruderMaterial::new(&gas, m0, s0, q0, eps0, beta0).unwrap();
+            for (mode, noise) in [
+                (TheoryMode::Hcs, IntruderNoise::EqualPower),
+                (TheoryMode::Thermostat, IntruderNoise::EqualPower),
+                (TheoryMode::Thermostat, IntruderNoise::SameKicks),
+                (TheoryMode::Thermostat, IntruderNoise::None),
+            ] {
+                let st = setup(mode, gas.eps, gas.beta, Q, &im, noise, None).unwrap();
+                let pair = layout(&st.p);
+                let post = after(&st.p, &pair);
+                let one = Poly::constant(1.0);
+                for (psi, psi_after, dc, dw) in [
+                    (pair[0].norm2(), post.0.norm2(), 2.0, 0.0),
+                    (pair[1].norm2(), post.1.norm2(), 0.0, 2.0),
+                ] {
+                    let coll = st.p.rate
+                        * integrate(&psi_after.sub(&psi), &one, Measure::CollisionTracer)
+                            .constant();
+                    // <psi> = 3/2; lap_c c^2 = 6, lap_c w^2 = 0
+                    let extra = match mode {
+                        TheoryMode::Hcs => 0.5 * st.zeta * (dc + dw) * 1.5,
+                        TheoryMode::Thermostat => st.noise_strength * 3.0 * dc,
+                    };
+                    assert!(
+                        (coll + extra).abs() < 1e-12 * coll.abs().max(st.p.rate),
+                        "{m0} {mode:?} {noise:?} d = ({dc}, {dw}): {coll} + {extra}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Matrix elements against a Monte Carlo average of the model's own collision rule
+    /// (`IntruderMaterial::collide_intruder`, an independent implementation in physical units):
+    /// `<psi_a . (psi_b(1') - psi_b(1))>` over the collision measure, for unequal spheres and
+    /// rough coupling, with both particles Maxwellian at the intruder's Maxwellian `T0, R0` and
+    /// the gas's `T, R`. Tolerance: 5 standard errors of the sample mean (1e6 collisions, fixed
+    /// seed; about 1.3 % of each element here). A run with 4e6 collisions and another seed
+    /// agreed to within 1.3 standard errors (0.2 %) for all seven elements.
+    #[test]
+    fn elements_agree_with_a_monte_carlo_of_the_model_rule() {
+        use crate::model::vec3::{dot, sub};
+        use crate::rng::Rng;
+        use rand::{RngExt, SeedableRng};
+        use rand_distr::StandardNormal;
+        let gas = Material::new(0.8, 0.5, Q).unwrap();
+        let im = IntruderMaterial::new(&gas, 3.0, 2.0, 0.6, 0.9, 0.6).unwrap();
+        let mode = TheoryMode::Hcs;
+        let st = setup(mode, gas.eps, gas.beta, Q, &im, IntruderNoise::None, None).unwrap();
+        let basis = basis::up_to(1, false);
+        let pair = layout(&st.p);
+        let post = after(&st.p, &pair);
+        let funcs: Vec<Function> = basis.iter().map(|f| function(f, &pair, &post, 1)).collect();
+        let exact = |a: usize, b: usize| {
+            st.p.rate
+                * integrate_bilinear(
+                    &parts(&funcs[a].tested),
+                    &parts(&funcs[b].kicked[0]),
+                    Measure::CollisionTracer,
+                )
+                .constant()
+        };
+        // physical units: m = 1, T = 1; v_T = sqrt 2, nu0 = n sigma^2 v_T with n sigma^2 = 1
+        let (m0, theta) = (im.mass_ratio, st.temps.t0_over_t);
+        let rho = st.temps.r0_over_t.unwrap();
+        let r = st.temps.gas.r.unwrap();
+        let (sd_v0, sd_s0) = ((theta / m0).sqrt(), (rho / (im.q0 * m0)).sqrt());
+        let (sd_s1, v_t) = ((r / Q).sqrt(), 2f64.sqrt());
+        let (vt0, st0) = ((2.0 * theta / m0).sqrt(), (2.0 * rho / (im.q0 * m0)).sqrt());
+        let mut rng = Rng::seed_from_u64(2024);
+        let mut gauss = |sd: f64| -> [f64; 3] {
+            std::array::from_fn(|_| sd * rng.sample::<f64, _>(StandardNormal))
+        };
+        let pairs = [(0, 0), (0, 4), (4, 0), (1, 1), (0, 1), (2, 3), (4, 4)];
+        let samples = 1_000_000;
+        let mut sum = vec![0.0; pairs.len()];
+        let mut sum2 = vec![0.0; pairs.len()];
+        // the trial function in numbers: structure times c^(2i) w^(2j) (c.w)^(2k)
+        let eval = |f: &TrialFunction, c: [f64; 3], w: [f64; 3]| -> [f64; 3] {
+            use crate::model::vec3::{cross, scale};
+            let (c2, w2, cw) = (dot(c, c), dot(w, w), dot(c, w));
+            let v = match f.structure {
+                basis::Structure::C => c,
+                basis::Structure::CrossW => cross(c, w),
+                basis::Structure::WDot => scale(cw, w),
+            };
+            let k = c2.powi(f.i as i32) * w2.powi(f.j as i32) * (cw * cw).powi(f.k as i32);
+            scale(k, v)
+        };
+        for _ in 0..samples {
+            let (v0, s0, v1, s1) = (gauss(sd_v0), gauss(sd_s0), gauss(1.0), gauss(sd_s1));
+            let u = gauss(1.0);
+            let n = {
+                let l = dot(u, u).sqrt();
+                [u[0] / l, u[1] / l, u[2] / l]
+            };
+            let gn = dot(sub(v0, v1), n);
+            if gn <= 0.0 {
+                continue; // not approaching: the sample contributes zero
+            }
+            let (mut a0, mut b0) = (v0, s0);
+            im.collide_intruder(n, &mut a0, &mut b0, v1, s1);
+            let red = |v: [f64; 3], s: f64| -> [f64; 3] { std::array::from_fn(|k| v[k] / s) };
+            let (c, w, c2, w2) = (red(v0, vt0), red(s0, st0), red(a0, vt0), red(b0, st0));
+            // 4 pi (sigma01/sigma)^2 (g.n) / v_T, the rate in nu0 units times the sphere's area
+            let weight = 4.0 * std::f64::consts::PI * im.cross_section * gn / v_t;
+            for (k, &(a, b)) in pairs.iter().enumerate() {
+                let pa = eval(&basis[a], c, w);
+                let (pb, pb2) = (eval(&basis[b], c, w), eval(&basis[b], c2, w2));
+                let x = weight * (0..3).map(|i| pa[i] * (pb2[i] - pb[i])).sum::<f64>();
+                sum[k] += x;
+                sum2[k] += x * x;
+            }
+        }
+        let ns = samples as f64;
+        for (k, &(a, b)) in pairs.iter().enumerate() {
+            let mean = sum[k] / ns;
+            let err = ((sum2[k] / ns - mean * mean) / ns).sqrt();
+            let want = exact(a, b);
+            assert!(
+                (mean - want).abs() < 5.0 * err,
+                "<{} . L {}>: MC {mean} +- {err}, exact {want}",
+                basis[a].name(),
+                basis[b].name()
+            );
+        }
     }
 }
