@@ -45,6 +45,14 @@
 //! order ([`crate::theory::tracer::d_over_de_by_order`], the same gas), so that the truncation
 //! of the shared machinery partly cancels and the identical intruder gives 1 at every order;
 //! the value is the last order's (the intruder's sequence stops by self-diffusion's rule).
+//!
+//! Limits. As for self-diffusion, the HCS sequence converges only while the collisions dominate
+//! the rescaling drift: heavy intruders in the HCS (their Maxwellian `T0/T` grows steeply with
+//! `m0/m`, flagged `near_critical`) have sequences that do not settle (0.9/0.9, `m0/m = 100`:
+//! 732, 485, 472, 532; the truncation estimate says 11 %), and very heavy small ones
+//! (`m0/m = 1e4`, `sigma0/sigma = 0.01`) a negative `D0`, reported as `Singular`: no finite
+//! `D0/D_E` of the scaling state in this basis. Light intruders converge slowly (rough,
+//! `m0/m = 0.01`: the last steps about 0.4 %, stated in the truncation estimate).
 
 use rayon::prelude::*;
 
@@ -890,5 +898,33 @@ mod tests {
                 basis[b].name()
             );
         }
+    }
+
+    /// Hard cases (`m0/m` 1e-3 and 1e4, `sigma0/sigma` 0.01 and 100, `eps0` 0 and 1,
+    /// `beta0 = -1, 1`, both modes): no panic; a finite positive `D0/D` with a finite truncation
+    /// estimate, or an error.
+    #[test]
+    fn robust_across_the_hard_cases() {
+        let gas = Material::new(0.9, 0.9, Q).unwrap();
+        let mut found = 0;
+        for m0 in [1e-3, 1.0, 1e4] {
+            for s0 in [0.01, 100.0] {
+                for eps0 in [0.0, 1.0] {
+                    for beta0 in [-1.0, 1.0] {
+                        let im = IntruderMaterial::new(&gas, m0, s0, 0.1, eps0, beta0).unwrap();
+                        for mode in [TheoryMode::Hcs, TheoryMode::Thermostat] {
+                            let noise = IntruderNoise::EqualPower;
+                            let r = d0_over_d(mode, 0.9, 0.9, Q, &im, noise, None, TOLERANCE);
+                            if let Ok(r) = r {
+                                assert!(r.value.is_finite() && r.value > 0.0, "{r:?}");
+                                assert!(r.truncation.is_finite(), "{r:?}");
+                                found += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(found > 0);
     }
 }
