@@ -76,6 +76,8 @@ fn with_intruders(mass_ratio: f64) -> DsmcConfig {
             count: c.particles,
             spin: true,
             kick_factor: 1.0,
+            start_t0_over_t: 1.0,
+            start_r0_over_t: 1.0,
         }),
         ..c
     }

@@ -242,7 +242,43 @@ pub fn theory_block(scene: &Scene, coefficients: Option<&Coefficients>) -> Value
         Mode::Hcs => TheoryMode::Hcs,
         Mode::Thermostat => TheoryMode::Thermostat,
     };
-    theory::block(mode, scene.eps, scene.beta, scene.q, coefficients)
+    let mut block = theory::block(mode, scene.eps, scene.beta, scene.q, coefficients);
+    if let (Some(i), Value::Object(b)) = (&scene.intruder, &mut block) {
+        let im = i.material(&scene.material());
+        let noise = i.noise.unwrap_or_default();
+        let intr = theory::intruder::intruder_block(
+            mode, scene.eps, scene.beta, scene.q, &im, noise, None,
+        );
+        merge_intruder_theory(b, intr);
+    }
+    block
+}
+
+/// Merges the intruder's theory keys into the gas's block: numbers beside the gas's, an
+/// undefined one absent and its reason under `not_defined` (the block's convention), the
+/// formulas beside the gas's formulas.
+fn merge_intruder_theory(b: &mut Map<String, Value>, intr: Value) {
+    let Value::Object(intr) = intr else { return };
+    for (k, v) in intr {
+        match (k.as_str(), v) {
+            ("formulas" | "missing", Value::Object(m)) => {
+                let into = if k == "formulas" {
+                    "formulas"
+                } else {
+                    "not_defined"
+                };
+                if let Some(Value::Object(dst)) = b.get_mut(into) {
+                    dst.extend(m);
+                } else {
+                    b.insert(into.into(), Value::Object(m));
+                }
+            }
+            (_, Value::Null) => {}
+            (_, v) => {
+                b.insert(k, v);
+            }
+        }
+    }
 }
 
 /// The theory block of a run: [`theory_block`] with the measured coefficients, and under white

@@ -215,13 +215,16 @@ pub fn dsmc_config(scene: &Scene, noise: Option<&NoiseSetting>) -> DsmcConfig {
         series_every,
         start: scene.start,
         fault_nan_step: None,
-        intruder: scene.intruder.map(|i| {
+        intruder: scene.intruder.as_ref().map(|i| {
             let material = i.material(&scene.material());
             crate::dsmc::IntruderConfig {
                 material,
                 count: i.count,
                 spin: !material.is_smooth(),
                 kick_factor: i.noise.unwrap_or_default().variance_factor(i.mass_ratio),
+                start_t0_over_t: i.start_t0_over_t,
+                // without a theory value, the gas's initial R/T
+                start_r0_over_t: i.start_r0_over_t.unwrap_or(scene.r0),
             }
         }),
     }
@@ -249,7 +252,7 @@ pub fn md_config(scene: &Scene) -> MdConfig {
         tc_time: None,
         distributions: scene.wants(crate::scene::Observable::Distributions),
         // N0 intruders among the scene's spheres (the last N0 of them)
-        intruder: scene.intruder.map(|i| md::Intruders {
+        intruder: scene.intruder.as_ref().map(|i| md::Intruders {
             material: i.material(&scene.material()),
             count: i.count,
         }),

@@ -187,7 +187,7 @@ pub struct IntruderFile {
 }
 
 /// The resolved intruder: every field set, recorded as `params.intruder`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct IntruderScene {
     pub mass_ratio: f64,
     pub size_ratio: f64,
@@ -198,6 +198,18 @@ pub struct IntruderScene {
     /// Only under the thermostat.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub noise: Option<IntruderNoise>,
+    /// The DSMC's initial `T0/T` and `R0/T` of the intruders: the Maxwellian two-temperature
+    /// theory's steady values (so that the transient does not have to grow them: a heavy
+    /// intruder's `T0/T` in the HCS reaches thousands), or the gas's own (`1` and `r0`) where
+    /// the theory has none.
+    pub start_t0_over_t: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_r0_over_t: Option<f64>,
+    /// Where the start came from, and (DSMC, when `count` was not given) why `count` is what
+    /// it is.
+    pub start_source: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub count_rule: Option<String>,
 }
 
 impl IntruderScene {
@@ -957,9 +969,50 @@ fn resolve_intruder(
             "a rough intruder (beta > -1) needs a rough gas: a smooth gas (beta = -1) carries no spins for its contacts; give intruder.beta = -1 or a rough gas",
         ));
     }
+    let im = IntruderMaterial::new(&gas, mass_ratio, size_ratio, q0, eps0, beta0)
+        .expect("checked above");
+    let theory_mode = match mode {
+        Mode::Hcs => crate::theory::TheoryMode::Hcs,
+        Mode::Thermostat => crate::theory::TheoryMode::Thermostat,
+    };
+    let noise_or_default = i.noise.unwrap_or_default();
+    let temps = crate::theory::intruder::temperatures(
+        theory_mode,
+        eps,
+        beta,
+        q,
+        &im,
+        noise_or_default,
+        None,
+    )
+    .ok()
+    .filter(|t| t.t0_over_t.is_finite() && t.t0_over_t > 0.0);
+    let (start_t0_over_t, start_r0_over_t, start_source) = match &temps {
+        Some(t) => (
+            t.t0_over_t,
+            t.r0_over_t.filter(|x| x.is_finite() && *x >= 0.0),
+            "the Maxwellian two-temperature theory's steady T0/T and R0/T".to_string(),
+        ),
+        None => (1.0, None, "the gas's T and R (no theory value)".to_string()),
+    };
+    let mut count_rule = None;
     let count = match (i.count, method) {
         (Some(c), _) => c,
-        (None, Method::Dsmc) => particles,
+        (None, Method::Dsmc) => {
+            // as many intruder collisions as gas collisions: a fast (light, large, hot) intruder
+            // collides nu01/nu times as often as a gas particle, so fewer of them cost the same
+            let ratio = temps
+                .as_ref()
+                .map(|t| crate::theory::intruder::nu01_over_nu_at(&im, t.t0_over_t))
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .unwrap_or(1.0);
+            let c = ((particles as f64 / ratio.max(1.0)).ceil() as u64).max(particles.min(100));
+            count_rule = Some(format!(
+                "default: particles / max(1, nu01/nu) = {particles} / {:.4} (the Maxwellian collision frequency ratio), at least 100: as many intruder collisions as gas collisions",
+                ratio.max(1.0)
+            ));
+            c
+        }
         (None, Method::Md) => (MD_DEFAULT_INTRUDERS as u64).min(particles / 2),
     };
     if count == 0 {
@@ -1011,5 +1064,9 @@ fn resolve_intruder(
         beta: beta0,
         count: count as usize,
         noise,
+        start_t0_over_t,
+        start_r0_over_t,
+        start_source,
+        count_rule,
     })
 }

@@ -67,8 +67,8 @@ pub fn initial_gas(cfg: &DsmcConfig, replica: u64) -> Gas {
     gas
 }
 
-/// The intruders' initial state: Maxwellian velocities at the gas's temperature (`T0 = T = 1`,
-/// variance `1/m0` per component) and spins at its rotational one (`R0 = r0`), from their own
+/// The intruders' initial state: Maxwellian velocities at `T0 = start_t0_over_t` (the gas has
+/// `T = 1`: variance `T0/m0` per component) and spins at `R0 = start_r0_over_t`, from their own
 /// streams (so that the gas's state is the same with and without them). Not centred: the
 /// intruders exchange momentum with the gas, their mean is not conserved.
 pub fn initial_intruders(cfg: &DsmcConfig, replica: u64) -> Gas {
@@ -79,15 +79,15 @@ pub fn initial_intruders(cfg: &DsmcConfig, replica: u64) -> Gas {
     let m0 = ic.material.mass_ratio;
     let mut g = Gas::new(n, ic.spin, cfg.track);
     let mut rng = stream(cfg.seed, replica, Purpose::IntruderInit, 0, 0);
-    let sd = (1.0 / m0).sqrt();
+    let sd = (ic.start_t0_over_t / m0).sqrt();
     for k in 0..3 {
         for x in g.v[k].iter_mut() {
             *x = sd * rng.sample::<f64, _>(StandardNormal);
         }
     }
     if ic.spin {
-        // R0 = q0 m0 <s0^2>/3 = r0
-        let sd = (cfg.r0 / (ic.material.q0 * m0)).sqrt();
+        // R0 = q0 m0 <s0^2>/3
+        let sd = (ic.start_r0_over_t / (ic.material.q0 * m0)).sqrt();
         for k in 0..3 {
             for x in g.s[k].iter_mut() {
                 *x = sd * rng.sample::<f64, _>(StandardNormal);

@@ -34,6 +34,9 @@ pub struct IntruderConfig {
     pub spin: bool,
     /// Kick variance over the gas's under white noise (`IntruderNoise::variance_factor`).
     pub kick_factor: f64,
+    /// Initial `T0/T` and `R0/T` (the scene's start: `IntruderScene::start_t0_over_t`).
+    pub start_t0_over_t: f64,
+    pub start_r0_over_t: f64,
 }
 
 /// One block's intruders during one step: their arrays, their random stream and the state of

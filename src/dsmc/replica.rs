@@ -419,13 +419,7 @@ impl Replica {
                     x2 += i.x2;
                     seg_q += i.seg_q;
                 }
-                (
-                    ic,
-                    intruder_sample(&im, &snap),
-                    coll,
-                    x2,
-                    seg_q,
-                )
+                (ic, intruder_sample(&im, &snap), coll, x2, seg_q)
             });
             let t_start = snap.t;
             let s_start = s2_at[0];

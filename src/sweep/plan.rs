@@ -441,8 +441,12 @@ fn substitute(base: &SceneFile, values: &[(Param, SweepValue)]) -> SceneFile {
             (Param::Particles, SweepValue::Count(n)) => f.particles = Some(*n),
             (Param::Replicas, SweepValue::Count(n)) => f.replicas = Some(*n),
             (Param::Seed, SweepValue::Count(n)) => f.seed = Some(*n),
-            (Param::IntruderMassRatio, SweepValue::Real(x)) => intruder(&mut f).mass_ratio = Some(*x),
-            (Param::IntruderSizeRatio, SweepValue::Real(x)) => intruder(&mut f).size_ratio = Some(*x),
+            (Param::IntruderMassRatio, SweepValue::Real(x)) => {
+                intruder(&mut f).mass_ratio = Some(*x)
+            }
+            (Param::IntruderSizeRatio, SweepValue::Real(x)) => {
+                intruder(&mut f).size_ratio = Some(*x)
+            }
             (Param::IntruderQ, SweepValue::Real(x)) => intruder(&mut f).q = Some(*x),
             (Param::IntruderEps, SweepValue::Real(x)) => intruder(&mut f).eps = Some(*x),
             (Param::IntruderBeta, SweepValue::Real(x)) => intruder(&mut f).beta = Some(*x),
