@@ -12,7 +12,9 @@
 //! **The physics of one collision.** The collision rule of rough spheres with constant normal
 //! and tangential restitution: [`model::collide_rough`] (smooth: [`model::collide_smooth`]) on a
 //! [`model::Material`]; the contact direction with density `|v12 . e|`:
-//! [`model::sample_contact_direction`]. The DSMC and the MD share both.
+//! [`model::sample_contact_direction`]. The DSMC and the MD share both. An intruder of its own
+//! mass, size, inertia and restitution against the gas: [`model::IntruderMaterial`] (the rule of
+//! unequal rough spheres; the thermostat's noise conventions: [`model::IntruderNoise`]).
 //!
 //! **The state.** [`gas::Gas`]: velocities, spins and displacements as plain arrays of `f64`
 //! (structure of arrays); [`rng`]: the random streams, pure functions of seed, replica, step
@@ -25,7 +27,10 @@
 //! [`dsmc::Drive`]: [`dsmc::Drive::Cooling`] is the HCS step (velocities and spins rescaled to
 //! `T = 1` every step), [`dsmc::Drive::WhiteNoise`] the thermostat step (two half-kicks of
 //! Gaussian noise around the collisions). The files of `src/dsmc/` are named by role: `config`,
-//! `init`, `layout`, `exchange`, `step`, `replica`, `batch`, `block`.
+//! `init`, `layout`, `exchange`, `step`, `replica`, `batch`, `block`, `intruder`. Intruders in the
+//! tracer limit ([`dsmc::IntruderConfig`]) collide with each block's gas in the same continuous
+//! time, as a [`dsmc::Spectator`] of the block's Kac process with its own random stream, so the
+//! gas is the same bits with and without them.
 //!
 //! **The MD cross-check** ([`md`]). The event-driven engine [`md::Engine`] of the same spheres
 //! in a periodic box, and its driver [`md::run_md`].
@@ -48,11 +53,13 @@
 //! theory of the cumulants: [`theory::sonine`], with the quadratic terms kept:
 //! [`theory::sonine_quadratic`]; the Boltzmann–Lorentz equation for `D/D_E` solved to
 //! convergence in a basis grown by order: [`theory::tracer`] (its basis: [`theory::basis`]; the
-//! five-function Galerkin of wave 1: [`theory::galerkin`]); the whole `theory` block of a
-//! result: [`theory::block()`].
+//! five-function Galerkin of wave 1: [`theory::galerkin`]); the intruder's Maxwellian
+//! two-temperature theory, first-Sonine and Galerkin `D0/D` and mimicry mass:
+//! [`theory::intruder`]; the whole `theory` block of a result: [`theory::block()`].
 //!
 //! **Running and reporting.** [`run::run`] turns a scene into an [`run::Outcome`] (replicas,
-//! checkpoints, targets); [`report::result`] turns that into the result file; [`compare`] runs a
+//! checkpoints, targets); [`report::result`] turns that into the result file (the intruder's
+//! part: `report/intruder.rs`); [`compare`] runs a
 //! scene by DSMC and MD side by side; [`sweep`] runs parameter sweeps (`plan`, `execute`,
 //! `summary`, `merge`); [`pool`] combines results of one scene run with different seeds
 //! (`dsmc pool`, from the batch values every result carries: [`observe::columns`]); [`plot`]
