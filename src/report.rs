@@ -377,6 +377,17 @@ pub fn result(scene: &Scene, out: &Outcome, command: &[String]) -> Value {
     // with the energy balance of the measured coefficients (eq:psi_tr) beside the measured T
     let theory = run_theory(scene, meas.coefficients.as_ref(), out.noise.map(|n| n.chi));
     let (state_key, state) = state_check(scene, recs, out.transient.as_ref(), &mut warnings);
+    if let Some(reason) = theory
+        .get("intruder_near_critical")
+        .and_then(Value::as_bool)
+        .filter(|x| *x)
+        .and(theory.get("intruder_near_critical_reason"))
+        .and_then(Value::as_str)
+    {
+        warnings.push(format!(
+            "the intruder is near the heavy-intruder critical point: {reason}. The Maxwellian theory's T0/T and R0/T are not trustworthy here (compare the measured ones) and such an intruder settles slowly; this run started the intruders at the theory's values and its own state check (intruder.state) says whether they settled"
+        ));
+    }
     let intruder_block = if scene.intruder.is_some() {
         let (_, st) = intruder::state_check(recs, &mut warnings);
         intruder::block(scene, recs, st, &mut warnings)

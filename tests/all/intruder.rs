@@ -367,3 +367,75 @@ fn bad_intruder_input_is_refused_with_the_field_named_and_no_file() {
         assert!(!d.path().join("r.json").exists(), "{args:?} wrote a file");
     }
 }
+
+/// The hard cases of issue 15 run stably: light and heavy (`m0/m` 1e-3, 1e4), tiny and huge
+/// (`sigma0/sigma` 0.01, 100), `eps0 -> 0`, `beta0 = +-1`, in the HCS (where a heavy intruder's
+/// `T0/T` reaches 1e9) and under white noise: complete, finite, no majorant violation.
+#[test]
+fn hard_intruders_run_stably() {
+    for (mode, m0, s0, eps0, beta0) in [
+        ("hcs", 1e-3, 1.0, 0.9, 0.9),
+        ("hcs", 1e4, 1.0, 0.9, 0.9),
+        ("thermostat", 1e4, 1.0, 0.9, 0.9),
+        ("hcs", 2.0, 0.01, 0.9, 0.9),
+        ("hcs", 2.0, 100.0, 0.9, 0.9),
+        ("hcs", 2.0, 1.0, 0.0, 1.0),
+        ("hcs", 2.0, 1.0, 1e-6, -1.0),
+        ("thermostat", 1e-3, 0.01, 0.0, 1.0),
+    ] {
+        let s = scene(&format!(
+            r#"{{ "mode": "{mode}", "particles": 2000, "collisions_per_particle": 30, "transient": 20,
+                 "replicas": 1, "intruder": {{ "mass_ratio": {m0}, "size_ratio": {s0}, "eps": {eps0}, "beta": {beta0} }} }}"#
+        ));
+        let recs = run(&s);
+        let (coll, viol) = counters(&recs);
+        let t0 = est(&recs, |b| Some(intr(b).t0_over_t));
+        println!(
+            "{mode} m0/m {m0} sigma0/sigma {s0} eps0 {eps0} beta0 {beta0}: T0/T {} +- {}, {coll} collisions",
+            t0.mean, t0.stderr
+        );
+        assert!(t0.mean.is_finite() && t0.mean > 0.0 && t0.stderr.is_finite());
+        assert!(coll > 0);
+        assert_eq!(viol, 0);
+    }
+}
+
+/// A heavy intruder with weak spin coupling (beta = 0, m0/m = 10: R0/T near 1e4) is flagged by
+/// the theory and the result says so (PHYSICS.md: near the heavy-intruder critical point).
+#[test]
+fn a_near_critical_heavy_intruder_is_said_to_be_one() {
+    let d = tempfile::tempdir().unwrap();
+    let o = run_in(
+        d.path(),
+        &[
+            "--beta",
+            "0",
+            "--intruder-mass-ratio",
+            "10",
+            "--intruder-size-ratio",
+            "1",
+            "--particles",
+            "2000",
+            "--collisions-per-particle",
+            "30",
+            "--transient",
+            "20",
+            "--replicas",
+            "1",
+            "--quiet",
+            "--out",
+            "r.json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.path().join("r.json")).unwrap()).unwrap();
+    assert_eq!(r["theory"]["intruder_near_critical"], true);
+    let w = r["warnings"].as_array().unwrap();
+    assert!(
+        w.iter()
+            .any(|x| x.as_str().unwrap().contains("critical point")),
+        "{w:?}"
+    );
+    assert!(r["measured"]["R0_over_T"]["mean"].as_f64().unwrap() > 1000.0);
+}
