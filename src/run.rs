@@ -486,7 +486,11 @@ fn drive(
         let cap = scene
             .transient_cap
             .unwrap_or(crate::observe::transient::DEFAULT_CAP);
-        auto = Some(AutoTransient::new(scene.mode, cap, cfg.dtau));
+        let mut a = AutoTransient::new(scene.mode, cap, cfg.dtau);
+        // intruders that start away from their steady state (no theory start, or near the
+        // heavy-intruder critical point where the theory is off) are watched too
+        a.watch_intruder = scene.intruder.as_ref().is_some_and(|i| i.start_unsettled);
+        auto = Some(a);
     }
     // a replica that failed during the automatic transient stops the run (the rule needs all)
     let mut transient_failed = false;

@@ -210,6 +210,9 @@ pub struct IntruderScene {
     pub start_source: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub count_rule: Option<String>,
+    /// The start is not expected to be the steady state (no theory value, or the theory flags
+    /// the intruder as near-critical): the automatic transient then watches `T0/T` and `R0/R`.
+    pub start_unsettled: bool,
 }
 
 impl IntruderScene {
@@ -1068,5 +1071,6 @@ fn resolve_intruder(
         start_r0_over_t,
         start_source,
         count_rule,
+        start_unsettled: temps.as_ref().is_none_or(|t| t.near_critical),
     })
 }

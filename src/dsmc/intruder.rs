@@ -84,31 +84,53 @@ impl<'a> IntruderBlock<'a> {
     /// component. Sets the majorant's `max |v0|`.
     pub fn open(&mut self, lambda: f64, shift: [f64; 3], kick_sd: f64) -> BlockMoments {
         let n = self.len();
-        let mut m = BlockMoments::default();
+        // plain sums over one block's intruders (a few thousand terms: rounding of 1e-13
+        // relative at most), compensated only where the blocks are combined
+        let mut acc = [0.0f64; 10];
         let (v, s) = (&mut self.view.v, &mut self.view.s);
+        let mut vmax2 = 0.0f64;
         for i in 0..n {
             let vi: [f64; 3] = std::array::from_fn(|k| lambda * (v[k][i] - shift[k]));
+            let v2 = vi[0] * vi[0] + vi[1] * vi[1] + vi[2] * vi[2];
             for k in 0..3 {
                 v[k][i] = vi[k];
+                acc[k] += vi[k];
             }
+            acc[3] += v2;
+            acc[4] += v2 * v2;
+            vmax2 = vmax2.max(v2);
             if self.spin {
                 let si: [f64; 3] = std::array::from_fn(|k| lambda * s[k][i]);
                 for k in 0..3 {
                     s[k][i] = si[k];
                 }
-                m.add_vs(vi, si);
-            } else {
-                m.add_v(vi);
+                let s2 = si[0] * si[0] + si[1] * si[1] + si[2] * si[2];
+                let vs = vi[0] * si[0] + vi[1] * si[1] + vi[2] * si[2];
+                acc[5] += s2;
+                acc[6] += s2 * s2;
+                acc[7] += v2 * s2;
+                acc[8] += vs * vs;
             }
         }
+        let e = crate::observe::Sum::exact;
+        let m = BlockMoments {
+            n: n as f64,
+            v: [e(acc[0]), e(acc[1]), e(acc[2])],
+            v2: e(acc[3]),
+            v4: e(acc[4]),
+            s2: e(acc[5]),
+            s4: e(acc[6]),
+            v2s2: e(acc[7]),
+            vs2: e(acc[8]),
+        };
         if kick_sd > 0.0 {
             self.kick(kick_sd);
+            let v = &self.view.v;
+            vmax2 = (0..n)
+                .map(|i| v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i])
+                .fold(0.0, f64::max);
         }
-        let v = &self.view.v;
-        self.vmax0 = (0..n)
-            .map(|i| v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i])
-            .fold(0.0, f64::max)
-            .sqrt();
+        self.vmax0 = vmax2.sqrt();
         self.rate = 0.0;
         self.t_next = f64::NAN;
         m

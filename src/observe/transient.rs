@@ -48,16 +48,22 @@ pub fn min_collisions(dtau: f64) -> f64 {
 pub type Watched = (&'static str, fn(&Batch) -> Option<f64>);
 
 /// The quantities whose drift decides, by mode; quantities a run does not measure (`r` of
-/// smooth spheres, an intruder's in a run without one) have no values and are skipped. An
-/// intruder's `T0/T` and `R0/R` are watched too: a heavy intruder with weak spin coupling
-/// settles long after the gas (PHYSICS.md), and its values are steady only once it has.
-pub fn observables(mode: Mode) -> Vec<Watched> {
+/// smooth spheres) have no values and are skipped. With `intruder`, the intruder's `T0/T` and
+/// `R0/R` are watched too: a run sets it when the intruders start far from their steady state
+/// (no theory start, or a near-critical heavy intruder, which settles long after the gas:
+/// PHYSICS.md). Intruders started at the theory's steady values are not watched: every watched
+/// quantity is one more chance for a noisy stretch (4 values) to fail by chance, and watching
+/// them made a paper-point transient five times longer (validation/README.md, section 13); the
+/// intruder's own state check over the window still reports a drift.
+pub fn observables(mode: Mode, intruder: bool) -> Vec<Watched> {
     let mut v: Vec<Watched> = match mode {
         Mode::Hcs => vec![("r", |b| b.r), ("a20", |b| Some(b.a20))],
         Mode::Thermostat => vec![("T", |b| Some(b.t)), ("r", |b| b.r)],
     };
-    v.push(("T0_over_T", |b| b.intruder.map(|i| i.t0_over_t)));
-    v.push(("R0_over_R", |b| b.intruder.and_then(|i| i.r0_over_r)));
+    if intruder {
+        v.push(("T0_over_T", |b| b.intruder.map(|i| i.t0_over_t)));
+        v.push(("R0_over_R", |b| b.intruder.and_then(|i| i.r0_over_r)));
+    }
     v
 }
 
@@ -110,6 +116,9 @@ pub struct AutoTransient {
     pub stretches: Vec<Stretch>,
     pub passes: u32,
     pub stop: Option<StopReason>,
+    /// The intruder's `T0/T` and `R0/R` are watched too ([`observables`]).
+    #[serde(default)]
+    pub watch_intruder: bool,
 }
 
 impl AutoTransient {
@@ -123,6 +132,7 @@ impl AutoTransient {
             stretches: Vec::new(),
             passes: 0,
             stop: None,
+            watch_intruder: false,
         }
     }
 
@@ -143,7 +153,7 @@ impl AutoTransient {
 
     /// The rule in words (recorded in the result).
     pub fn rule(&self) -> String {
-        let names: Vec<&str> = observables(self.mode).iter().map(|o| o.0).collect();
+        let names: Vec<&str> = observables(self.mode, self.watch_intruder).iter().map(|o| o.0).collect();
         format!(
             "auto: stretches of max({} steps ({} collisions per particle nominal), {GROWTH} x the transient so far), whole even numbers of steps, cut at the cap; each replica's stretch closed into two half-stretch batch values, pooled over replicas into the stretch mean and stderr = sd/sqrt(values); reached when |mean_k - mean_(k-1)| < {THRESHOLD} sqrt(se_k^2 + se_(k-1)^2) for each of {} (those measured) on {PASSES} consecutive stretches; otherwise stopped at the cap of {} collisions per particle (nominal steps of dtau)",
             self.stretch_steps,
@@ -158,7 +168,7 @@ impl AutoTransient {
     pub fn evaluate(&mut self, halves: &[Vec<Batch>], collisions_pp: f64) -> bool {
         let (_, end) = self.next_stretch();
         self.end_step = end;
-        let values: Vec<StretchValue> = observables(self.mode)
+        let values: Vec<StretchValue> = observables(self.mode, self.watch_intruder)
             .iter()
             .filter_map(|(name, f)| {
                 let xs: Vec<f64> = halves.iter().flatten().filter_map(f).collect();
