@@ -210,6 +210,10 @@ pub struct IntruderScene {
     pub start_source: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub count_rule: Option<String>,
+    /// The intruder's velocity relaxation time `D0/(T0/m0)` in collisions per particle (first
+    /// Sonine, Maxwellian theory): the MSD segments must be several of these long.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity_time: Option<f64>,
     /// The start is not expected to be the steady state (no theory value, or the theory flags
     /// the intruder as near-critical): the automatic transient then watches `T0/T` and `R0/R`.
     pub start_unsettled: bool,
@@ -229,6 +233,10 @@ impl IntruderScene {
         .expect("validated in Scene::resolve")
     }
 }
+
+/// MSD segments (batches) at least this many intruder velocity relaxation times long (the
+/// gas's own default batch of 10 is 7.8 of its relaxation times, 1.28, at the paper's point).
+pub const INTRUDER_SEGMENTS: f64 = 7.5;
 
 /// Default number of MD intruders among the gas spheres (1 % of the paper's 8000).
 pub const MD_DEFAULT_INTRUDERS: usize = 80;
@@ -556,7 +564,7 @@ impl Scene {
         if !(2..=1 << 30).contains(&block_size) {
             return Err(bad(&o("block_size"), block_size, "allowed range [2, 2^30]"));
         }
-        let batch = f.batch.unwrap_or(10.0);
+        let mut batch = f.batch.unwrap_or(10.0);
         check_range(
             "batch",
             flags,
@@ -818,6 +826,25 @@ impl Scene {
             )?),
             None => None,
         };
+        // A heavy intruder's velocity stays correlated for about its relaxation time: MSD
+        // segments (batches) must be several of them long, or D0 comes out low (at m0/m = 8 a
+        // batch of 10 gave D0/D = 0.95 against 1.19 from batches of 40: validation/intruder/).
+        if let Some(t) = intruder.as_ref().and_then(|i| i.velocity_time) {
+            let need = (INTRUDER_SEGMENTS * t).ceil();
+            if batch < need {
+                if f.batch.is_none() && need <= collisions_per_particle / 4.0 {
+                    warnings.push(format!(
+                        "batch raised from {batch} to {need} collisions per particle: the intruder's velocity relaxation time is {t:.2} (first Sonine), and its MSD segments must be {INTRUDER_SEGMENTS} of them long for an unbiased D0"
+                    ));
+                    batch = need;
+                } else {
+                    warnings.push(format!(
+                        "{} = {batch} collisions per particle is short for the intruder's D0: its velocity relaxation time is {t:.2} (first Sonine); batches under {need} bias D0 low (validation/intruder/)",
+                        o("batch")
+                    ));
+                }
+            }
+        }
         if method == Method::Md && mode == Mode::Thermostat {
             return Err(bad(
                 &o("method"),
@@ -1072,5 +1099,21 @@ fn resolve_intruder(
         start_source,
         count_rule,
         start_unsettled: temps.as_ref().is_none_or(|t| t.near_critical),
+        // D0 = (T0/m0) tau_v; in units of tau_c with D_E = (T/m) (3/2) tau_c:
+        // tau_v / tau_c = (3/2) (D0/D_E) (m0/m) / (T0/T)
+        velocity_time: temps.as_ref().and_then(|t| {
+            let d0 = crate::theory::intruder::d0_over_de_sonine(
+                theory_mode,
+                eps,
+                beta,
+                q,
+                &im,
+                noise_or_default,
+                None,
+            )
+            .ok()?;
+            let tv = 1.5 * d0 * mass_ratio / t.t0_over_t;
+            (tv.is_finite() && tv > 0.0 && !t.near_critical).then_some(tv)
+        }),
     })
 }

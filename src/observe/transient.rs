@@ -153,7 +153,10 @@ impl AutoTransient {
 
     /// The rule in words (recorded in the result).
     pub fn rule(&self) -> String {
-        let names: Vec<&str> = observables(self.mode, self.watch_intruder).iter().map(|o| o.0).collect();
+        let names: Vec<&str> = observables(self.mode, self.watch_intruder)
+            .iter()
+            .map(|o| o.0)
+            .collect();
         format!(
             "auto: stretches of max({} steps ({} collisions per particle nominal), {GROWTH} x the transient so far), whole even numbers of steps, cut at the cap; each replica's stretch closed into two half-stretch batch values, pooled over replicas into the stretch mean and stderr = sd/sqrt(values); reached when |mean_k - mean_(k-1)| < {THRESHOLD} sqrt(se_k^2 + se_(k-1)^2) for each of {} (those measured) on {PASSES} consecutive stretches; otherwise stopped at the cap of {} collisions per particle (nominal steps of dtau)",
             self.stretch_steps,

@@ -439,3 +439,39 @@ fn a_near_critical_heavy_intruder_is_said_to_be_one() {
     );
     assert!(r["measured"]["R0_over_T"]["mean"].as_f64().unwrap() > 1000.0);
 }
+
+/// Regression (validation/intruder/, first pass): a heavy intruder's D0 came out 20 % low from
+/// the default batches of 10 (its velocity relaxes over about 9 collisions per particle at
+/// m0/m = 8), without a word. The default batch now covers 7.5 relaxation times, and a batch
+/// given too short is warned about.
+#[test]
+fn batches_are_long_enough_for_a_heavy_intruder() {
+    let heavy = scene(
+        r#"{ "particles": 1000, "collisions_per_particle": 400, "intruder": { "mass_ratio": 8.0, "size_ratio": 1.0 } }"#,
+    );
+    let t = heavy.intruder.as_ref().unwrap().velocity_time.unwrap();
+    assert!((8.0..11.0).contains(&t), "{t}");
+    assert!(
+        heavy.batch >= 7.5 * t,
+        "batch {} for relaxation time {t}",
+        heavy.batch
+    );
+    assert!(heavy.warnings.iter().any(|w| w.contains("batch raised")));
+    let given = scene(
+        r#"{ "particles": 1000, "collisions_per_particle": 400, "batch": 10, "intruder": { "mass_ratio": 8.0, "size_ratio": 1.0 } }"#,
+    );
+    assert_eq!(given.batch, 10.0);
+    assert!(
+        given
+            .warnings
+            .iter()
+            .any(|w| w.contains("short for the intruder"))
+    );
+    let same = scene(
+        r#"{ "particles": 1000, "collisions_per_particle": 400, "intruder": { "mass_ratio": 1.0, "size_ratio": 1.0 } }"#,
+    );
+    assert_eq!(
+        same.batch, 10.0,
+        "a gas-like intruder keeps the gas's batch"
+    );
+}
