@@ -1038,7 +1038,7 @@ fn resolve_intruder(
                 .unwrap_or(1.0);
             let c = ((particles as f64 / ratio.max(1.0)).ceil() as u64).max(particles.min(100));
             count_rule = Some(format!(
-                "default: particles / max(1, nu01/nu) = {particles} / {:.4} (the Maxwellian collision frequency ratio), at least 100: as many intruder collisions as gas collisions",
+                "default: particles / max(1, nu01/nu) = {particles} / {:.4} (the Maxwellian collision frequency ratio), at least min(particles, 100): as many intruder collisions as gas collisions",
                 ratio.max(1.0)
             ));
             c

@@ -147,7 +147,7 @@ impl<'a> IntruderBlock<'a> {
         }
     }
 
-    /// The candidate rate for a gas whose speeds are bounded by `sqrt(vmax2)`.
+    /// The candidate rate for the relative-speed bound `gmax`.
     #[inline(always)]
     fn rate_for(&self, gmax: f64) -> f64 {
         self.len() as f64 * self.mat.cross_section * gmax

@@ -97,7 +97,8 @@ impl IntruderMaterial {
             field: match e.field {
                 "eps" => "intruder.eps",
                 "beta" => "intruder.beta",
-                _ => "intruder.q",
+                "q" => "intruder.q",
+                other => other,
             },
             ..e
         };
