@@ -87,7 +87,15 @@ impl<'a> IntruderBlock<'a> {
         // plain sums over one block's intruders (a few thousand terms: rounding of 1e-13
         // relative at most), compensated only where the blocks are combined
         let mut acc = [0.0f64; 10];
-        let (v, s) = (&mut self.view.v, &mut self.view.s);
+        let [va, vb, vc] = &mut self.view.v;
+        let v = [&mut va[..n], &mut vb[..n], &mut vc[..n]];
+        let spin = self.spin;
+        let [sa, sb, sc] = &mut self.view.s;
+        let s = if spin {
+            [&mut sa[..n], &mut sb[..n], &mut sc[..n]]
+        } else {
+            [&mut sa[..0], &mut sb[..0], &mut sc[..0]]
+        };
         let mut vmax2 = 0.0f64;
         for i in 0..n {
             let vi: [f64; 3] = std::array::from_fn(|k| lambda * (v[k][i] - shift[k]));
@@ -99,7 +107,7 @@ impl<'a> IntruderBlock<'a> {
             acc[3] += v2;
             acc[4] += v2 * v2;
             vmax2 = vmax2.max(v2);
-            if self.spin {
+            if spin {
                 let si: [f64; 3] = std::array::from_fn(|k| lambda * s[k][i]);
                 for k in 0..3 {
                     s[k][i] = si[k];
@@ -153,6 +161,15 @@ impl<'a> IntruderBlock<'a> {
         self.len() as f64 * self.mat.cross_section * gmax
     }
 
+    /// A standard exponential by the ziggurat of `rand_distr` (pure arithmetic: not the
+    /// platform's `ln`, whose last bit may differ between CPUs with and without FMA, which
+    /// would break the same-bytes promise; `-ln(1 - U)` measured no cheaper, 58 against 60
+    /// instructions per draw).
+    #[inline(always)]
+    fn exp1(&mut self) -> f64 {
+        self.rng.sample(Exp1)
+    }
+
     /// A uniform index below `n` (`n >= 1`) from 64 random bits, by Lemire's multiply-shift
     /// (bias below `n 2^-64`, far below anything measured here).
     #[inline(always)]
@@ -184,7 +201,7 @@ impl Spectator for IntruderBlock<'_> {
             return;
         }
         if self.t_next.is_nan() {
-            self.t_next = t_from + self.rng.sample::<f64, _>(Exp1) / rate;
+            self.t_next = t_from + self.exp1() / rate;
         } else if rate != self.rate {
             // the residual waiting time beyond t_from, Exp(old rate), as an Exp(new rate)
             self.t_next = t_from + (self.t_next - t_from) * (self.rate / rate);
@@ -245,7 +262,7 @@ impl Spectator for IntruderBlock<'_> {
                     }
                 }
             }
-            self.t_next = t + self.rng.sample::<f64, _>(Exp1) / rate;
+            self.t_next = t + self.exp1() / rate;
         }
     }
 }

@@ -206,3 +206,58 @@ fn resume_refuses_scene_flags_and_bad_files() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--eps"));
 }
+
+/// Intruders are part of the saved state: a run with intruders stopped by SIGTERM and resumed
+/// from its checkpoint gives the uninterrupted run's result, the intruders' values included.
+#[test]
+fn resume_with_intruders_gives_the_uninterrupted_result() {
+    const INTRUDER_ARGS: &[&str] = &[
+        "--particles",
+        "40000",
+        "--transient",
+        "10",
+        "--collisions-per-particle",
+        "300",
+        "--intruder-mass-ratio",
+        "3",
+        "--intruder-size-ratio",
+        "0.7",
+        "--intruders",
+        "20000",
+        "--quiet",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    assert_eq!(interrupted_run_of(d, "-TERM", INTRUDER_ARGS), 1);
+    let o = dsmc(d)
+        .args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = dsmc(d)
+        .args(INTRUDER_ARGS)
+        .args(["--out", "straight.json"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let (resumed, straight) = (
+        json(&d.join("resumed.json")),
+        json(&d.join("straight.json")),
+    );
+    assert_eq!(resumed["complete"], true);
+    assert!(resumed["measured"]["D0_over_D"]["mean"].is_number());
+    assert_eq!(
+        physics(&resumed),
+        physics(&straight),
+        "resume continues the same trajectory"
+    );
+    assert_eq!(
+        resumed["intruder"], straight["intruder"],
+        "the intruders' counts and MSD"
+    );
+}
