@@ -68,7 +68,7 @@ fn uniform(rng: &mut Rng) -> f64 {
 /// remainders below `2^L mod n` are rejected and replaced by fresh bits, which leaves every index
 /// with exactly `floor(2^L / n)` accepted fields. `L + 32 <= 64`, so the product fits in 64 bits.
 #[inline(always)]
-fn below<const L: u32>(bits: u64, n: u64, rng: &mut Rng) -> usize {
+pub(super) fn below<const L: u32>(bits: u64, n: u64, rng: &mut Rng) -> usize {
     let mask = (1u64 << L) - 1;
     let mut m = bits * n;
     if (m & mask) < n {
@@ -82,7 +82,7 @@ fn below<const L: u32>(bits: u64, n: u64, rng: &mut Rng) -> usize {
 
 /// Width of the acceptance field of a candidate; the rest of the test is drawn only in the
 /// rare case (probability `2^-ACC_BITS`) that these bits alone cannot decide it.
-const ACC_BITS: u32 = 22;
+pub(super) const ACC_BITS: u32 = 22;
 
 /// Blocks up to this size draw a whole candidate (pair and acceptance field) from one 64-bit
 /// word: 21 + 21 + 22 bits. Larger blocks (a whole small gas) use a second word.

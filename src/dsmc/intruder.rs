@@ -17,7 +17,7 @@
 //! because the intruders draw from their own random stream, bit for bit so. Intruders never meet
 //! each other. Displacements are held as `x - v t` within a step, as for the gas (`block.rs`).
 
-use super::block::{BlockView, Spectator};
+use super::block::{ACC_BITS, BlockView, Spectator, below};
 use crate::model::{IntruderMaterial, sample_contact_direction};
 use crate::observe::BlockMoments;
 use crate::rng::{Rng, unit_f64};
@@ -169,13 +169,6 @@ impl<'a> IntruderBlock<'a> {
     fn exp1(&mut self) -> f64 {
         self.rng.sample(Exp1)
     }
-
-    /// A uniform index below `n` (`n >= 1`) from 64 random bits, by Lemire's multiply-shift
-    /// (bias below `n 2^-64`, far below anything measured here).
-    #[inline(always)]
-    fn index(&mut self, n: usize) -> usize {
-        ((self.rng.next_u64() as u128 * n as u128) >> 64) as usize
-    }
 }
 
 impl Spectator for IntruderBlock<'_> {
@@ -206,63 +199,116 @@ impl Spectator for IntruderBlock<'_> {
             // the residual waiting time beyond t_from, Exp(old rate), as an Exp(new rate)
             self.t_next = t_from + (self.t_next - t_from) * (self.rate / rate);
         }
-        self.rate = rate;
-        // SAFETY: the caller's contract; `j < g`
+        // The loop works on locals, written back at the end: through `&mut self` the compiler
+        // must assume the intruders' arrays may alias the struct's own fields, and would store
+        // and reload the counters, the clock and the generator's state around every write.
+        let (mut t_next, mut vmax0) = (self.t_next, self.vmax0);
+        let (mut cand, mut coll, mut viol) = (0u64, 0u64, 0u64);
+        let mut gmax2 = gmax * gmax;
+        let mut rng = self.rng.clone();
+        let (mat, spin, track) = (self.mat, self.spin, self.track);
+        let vg = vmax2.sqrt();
+        // SAFETY (of every access below): the caller's contract for the gas (`j < g`); the
+        // intruders' slices have length `n0` (and the spin and tracking ones too when carried:
+        // `IntruderBlock::new`'s view), and `i < n0`
         let gas_v = |j: usize| unsafe { [*v[0].add(j), *v[1].add(j), *v[2].add(j)] };
         let gas_s = |j: usize| unsafe { [*s[0].add(j), *s[1].add(j), *s[2].add(j)] };
-        while self.t_next < t_to {
-            let t = self.t_next;
-            self.candidates += 1;
-            let i = self.index(n0);
-            let j = self.index(g);
-            let u = unit_f64(self.rng.next_u64());
-            let view = &mut self.view;
-            let v0: [f64; 3] = std::array::from_fn(|k| view.v[k][i]);
+        let view = &mut self.view;
+        let iv = view.v.each_mut().map(|a| a.as_mut_ptr());
+        let is = view.s.each_mut().map(|a| a.as_mut_ptr());
+        let ix = view.x.each_mut().map(|a| a.as_mut_ptr());
+        let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
+        // a candidate from one 64-bit word when both ranges fit 21 bits (as the gas's
+        // `candidate`: exact, Lemire's rejection on the rare remainder that needs it)
+        let packed = n0 <= 1 << 21 && g <= 1 << 21;
+        let (n1, n2) = (n0 as u64, g as u64);
+        let mut unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
+        while t_next < t_to {
+            let t = t_next;
+            cand += 1;
+            let r = rng.next_u64();
+            let (i, j, acc);
+            if packed {
+                const F: u64 = (1 << 21) - 1;
+                let (fi, fj) = (r >> 43, (r >> ACC_BITS) & F);
+                let (mi, mj) = (fi * n1, fj * n2);
+                if ((mi & F) < n1) | ((mj & F) < n2) {
+                    i = below::<21>(fi, n1, &mut rng);
+                    j = below::<21>(fj, n2, &mut rng);
+                } else {
+                    i = (mi >> 21) as usize;
+                    j = (mj >> 21) as usize;
+                }
+                acc = r & ((1 << ACC_BITS) - 1);
+            } else {
+                i = below::<32>(r >> 32, n1, &mut rng);
+                j = below::<32>(r & 0xFFFF_FFFF, n2, &mut rng);
+                acc = rng.next_u64() >> (64 - ACC_BITS);
+            }
+            let v0 = ld(iv, i);
             let v1 = gas_v(j);
             let g01 = [v0[0] - v1[0], v0[1] - v1[1], v0[2] - v1[2]];
             let gg = g01[0] * g01[0] + g01[1] * g01[1] + g01[2] * g01[2];
             // a candidate beyond the majorant would be accepted whatever u: count it
-            self.violations += (gg > gmax * gmax) as u64;
-            if u * u * (gmax * gmax) < gg {
-                self.collisions += 1;
+            viol += (gg > gmax2) as u64;
+            // accept iff U gmax < |g| with U = (acc + V)/2^ACC_BITS: the field's ends decide
+            // almost always, V is drawn only in between (the gas's exact test)
+            let lo = crate::rng::exact_f64(acc) * unit;
+            let accepted = lo * lo < gg && {
+                let hi = lo + unit;
+                hi * hi <= gg || {
+                    let w = lo + unit_f64(rng.next_u64()) * unit;
+                    w * w < gg
+                }
+            };
+            if accepted {
+                coll += 1;
                 // n (intruder to gas) with density |g.n| on g.n > 0: the gas kernel's `e` for
                 // the relative velocity v1 - v0 satisfies (v1 - v0) . e <= 0
                 let minus_g = [-g01[0], -g01[1], -g01[2]];
-                let nrm = sample_contact_direction(&mut self.rng, minus_g, gg.sqrt());
+                let nrm = sample_contact_direction(&mut rng, minus_g, gg.sqrt());
                 let mut a = v0;
-                if self.spin {
-                    let mut s0: [f64; 3] = std::array::from_fn(|k| view.s[k][i]);
-                    self.mat
-                        .collide_intruder(nrm, &mut a, &mut s0, v1, gas_s(j));
+                if spin {
+                    let mut s0 = ld(is, i);
+                    mat.collide_intruder(nrm, &mut a, &mut s0, v1, gas_s(j));
                     for k in 0..3 {
-                        view.s[k][i] = s0[k];
+                        unsafe { *is[k].add(i) = s0[k] };
                     }
-                } else if self.mat.is_smooth() {
-                    self.mat.collide_intruder_smooth(nrm, &mut a, v1);
+                } else if mat.is_smooth() {
+                    mat.collide_intruder_smooth(nrm, &mut a, v1);
                 } else {
                     // unreachable by validation: a rough intruder carries spins
-                    self.mat
-                        .collide_intruder(nrm, &mut a, &mut [0.0; 3], v1, gas_s(j));
+                    mat.collide_intruder(nrm, &mut a, &mut [0.0; 3], v1, gas_s(j));
                 }
                 for k in 0..3 {
-                    view.v[k][i] = a[k];
-                    if self.track {
-                        // `x - v t` is continuous at the collision
-                        view.x[k][i] += (v0[k] - a[k]) * t;
+                    unsafe {
+                        *iv[k].add(i) = a[k];
+                        if track {
+                            // `x - v t` is continuous at the collision
+                            *ix[k].add(i) += (v0[k] - a[k]) * t;
+                        }
                     }
                 }
                 let a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
-                if a2 > self.vmax0 * self.vmax0 {
-                    self.vmax0 = a2.sqrt();
-                    gmax = self.vmax0 + vmax2.sqrt();
-                    rate = self.rate_for(gmax);
-                    self.rate = rate;
+                if a2 > vmax0 * vmax0 {
+                    vmax0 = a2.sqrt();
+                    gmax = vmax0 + vg;
+                    gmax2 = gmax * gmax;
+                    unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
+                    rate = n0 as f64 * mat.cross_section * gmax;
                     if !rate.is_finite() {
-                        return;
+                        break;
                     }
                 }
             }
-            self.t_next = t + self.exp1() / rate;
+            t_next = t + rng.sample::<f64, _>(Exp1) / rate;
         }
+        self.t_next = t_next;
+        self.vmax0 = vmax0;
+        self.rate = rate;
+        self.rng = rng;
+        self.candidates += cand;
+        self.collisions += coll;
+        self.violations += viol;
     }
 }
