@@ -65,6 +65,31 @@ fn interrupted_run_of(dir: &Path, signal: &str, args: &[&str]) -> i32 {
     child.wait().unwrap().code().unwrap_or(-1)
 }
 
+/// Resumes the checkpoint `ck.bin` in `d` into `resumed.json` and runs `args` from the start
+/// into `straight.json`; returns both results.
+fn resume_and_run_straight(d: &Path, args: &[&str]) -> (serde_json::Value, serde_json::Value) {
+    let o = dsmc(d)
+        .args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = dsmc(d)
+        .args(args)
+        .args(["--out", "straight.json"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    (
+        json(&d.join("resumed.json")),
+        json(&d.join("straight.json")),
+    )
+}
+
 /// The parts of a result that the physics determines (not timing, not the command line).
 fn physics(v: &serde_json::Value) -> String {
     let keep = [
@@ -102,26 +127,7 @@ fn sigterm_writes_an_incomplete_result_and_resume_gives_the_uninterrupted_result
         "no temporary files left: {names:?}"
     );
 
-    let o = dsmc(d)
-        .args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let o = dsmc(d)
-        .args(ARGS)
-        .args(["--out", "straight.json"])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0));
-    let (resumed, straight) = (
-        json(&d.join("resumed.json")),
-        json(&d.join("straight.json")),
-    );
+    let (resumed, straight) = resume_and_run_straight(d, ARGS);
     assert_eq!(resumed["complete"], true);
     assert_eq!(
         physics(&resumed),
@@ -229,26 +235,7 @@ fn resume_with_intruders_gives_the_uninterrupted_result() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     assert_eq!(interrupted_run_of(d, "-TERM", INTRUDER_ARGS), 1);
-    let o = dsmc(d)
-        .args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let o = dsmc(d)
-        .args(INTRUDER_ARGS)
-        .args(["--out", "straight.json"])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0));
-    let (resumed, straight) = (
-        json(&d.join("resumed.json")),
-        json(&d.join("straight.json")),
-    );
+    let (resumed, straight) = resume_and_run_straight(d, INTRUDER_ARGS);
     assert_eq!(resumed["complete"], true);
     assert!(resumed["measured"]["D0_over_D"]["mean"].is_number());
     assert_eq!(
