@@ -37,7 +37,7 @@ type TheoryKeys = &'static [(&'static str, &'static str)];
 const INTRUDER_QUANTITIES: [(&str, TheoryKeys); 4] = [
     ("T0_over_T", &[("T0_over_T_maxwell", "Maxwell")]),
     ("R0_over_R", &[("R0_over_R_maxwell", "Maxwell")]),
-    ("r0", &[]),
+    ("r0", &[("r0_maxwell", "Maxwell")]),
     (
         "D0_over_D",
         &[
