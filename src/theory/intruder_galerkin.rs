@@ -63,7 +63,7 @@ use crate::theory::poly::{
     Measure, PARTNER_SLOTS, Poly, SLOT_C, SLOT_G, SLOT_W1, SLOT_W2, V3, integrate_bilinear,
 };
 use crate::theory::sonine::Lin;
-use crate::theory::{Coefficients, TheoryError, TheoryMode, galerkin, linalg, tracer};
+use crate::theory::{Coefficients, TheoryError, TheoryMode, galerkin, tracer};
 
 /// Highest order of a rough intruder's basis (27 functions at order 3, as for self-diffusion).
 pub const MAX_ORDER: usize = 3;
@@ -194,53 +194,6 @@ fn single(basis: &[TrialFunction]) -> Single {
         laplace,
         rhs: psi.iter().map(|p| avg(&p.dot(&c))).collect(),
     }
-}
-
-/// `rhs . M^-1 rhs` with the first `m` functions, in the basis orthonormalised by the Gram
-/// matrix (Cholesky), as in the self-diffusion solve.
-fn quadratic_form(
-    matrix: &[f64],
-    gram: &[f64],
-    rhs: &[f64],
-    n: usize,
-    m: usize,
-) -> Result<f64, TheoryError> {
-    let what = || format!("intruder Galerkin system with {m} basis functions");
-    let mut l = vec![0.0; m * m];
-    for i in 0..m {
-        for j in 0..=i {
-            let s = gram[i * n + j] - (0..j).map(|k| l[i * m + k] * l[j * m + k]).sum::<f64>();
-            if i == j {
-                if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                    return Err(TheoryError::Singular {
-                        what: format!("{}: Gram matrix not positive", what()),
-                    });
-                }
-                l[i * m + i] = s.sqrt();
-            } else {
-                l[i * m + j] = s / l[j * m + j];
-            }
-        }
-    }
-    let forward = |v: &mut [f64], stride: usize| {
-        for i in 0..m {
-            let s: f64 = (0..i).map(|k| l[i * m + k] * v[k * stride]).sum();
-            v[i * stride] = (v[i * stride] - s) / l[i * m + i];
-        }
-    };
-    let mut a: Vec<f64> = (0..m)
-        .flat_map(|i| matrix[i * n..i * n + m].to_vec())
-        .collect();
-    for col in 0..m {
-        forward(&mut a[col..], m);
-    }
-    for row in 0..m {
-        forward(&mut a[row * m..], 1);
-    }
-    let mut b = rhs[..m].to_vec();
-    forward(&mut b, 1);
-    let x = linalg::solve(a, b.clone(), &what())?;
-    Ok(x.iter().zip(&b).map(|(p, q)| p * q).sum())
 }
 
 /// The Maxwellian single-particle averages of the basis up to the cap, built once.
@@ -462,7 +415,15 @@ pub fn d0_over_de(
         for (&(a, b), v) in pairs.iter().zip(values) {
             matrix[a * n + b] = v;
         }
-        let d = pref * quadratic_form(&matrix, &sg.gram, &sg.rhs, n, m)?;
+        let d = pref
+            * tracer::orthonormal_quadratic_form(
+                &matrix,
+                &sg.gram,
+                &sg.rhs,
+                n,
+                m,
+                "intruder Galerkin system",
+            )?;
         if !(d.is_finite() && d > 0.0) {
             return Err(TheoryError::Singular {
                 what: format!("intruder Galerkin D0/D_E = {d} with {m} basis functions"),

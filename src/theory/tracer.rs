@@ -401,48 +401,15 @@ impl System {
     /// `D/D_E` with the first `m` basis functions, solved in the basis orthonormalised by the
     /// Maxwellian Gram matrix.
     fn d_over_de(&self, m: usize) -> Result<f64, TheoryError> {
-        let n = self.n;
-        let what = || format!("Galerkin system with {m} basis functions");
-        // Cholesky G = L L^T of the leading m x m block
-        let mut l = vec![0.0; m * m];
-        for i in 0..m {
-            for j in 0..=i {
-                let s =
-                    self.gram[i * n + j] - (0..j).map(|k| l[i * m + k] * l[j * m + k]).sum::<f64>();
-                if i == j {
-                    // NaN fails too
-                    if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-                        return Err(TheoryError::Singular {
-                            what: format!("{}: Gram matrix not positive", what()),
-                        });
-                    }
-                    l[i * m + i] = s.sqrt();
-                } else {
-                    l[i * m + j] = s / l[j * m + j];
-                }
-            }
-        }
-        // T = L^-1 applied to the columns of a vector / matrix by forward substitution
-        let forward = |v: &mut [f64], stride: usize| {
-            for i in 0..m {
-                let s: f64 = (0..i).map(|k| l[i * m + k] * v[k * stride]).sum();
-                v[i * stride] = (v[i * stride] - s) / l[i * m + i];
-            }
-        };
-        let mut a: Vec<f64> = (0..m)
-            .flat_map(|i| self.matrix[i * n..i * n + m].to_vec())
-            .collect();
-        for col in 0..m {
-            forward(&mut a[col..], m); // T M (column by column)
-        }
-        for row in 0..m {
-            forward(&mut a[row * m..], 1); // (T M) T^T (row by row)
-        }
-        let mut rhs = self.rhs[..m].to_vec();
-        forward(&mut rhs, 1);
-        let x = super::linalg::solve(a, rhs.clone(), &what())?;
-        let d = 8.0 * (2.0 * std::f64::consts::PI).sqrt() / 9.0
-            * x.iter().zip(&rhs).map(|(a, b)| a * b).sum::<f64>();
+        let q = orthonormal_quadratic_form(
+            &self.matrix,
+            &self.gram,
+            &self.rhs,
+            self.n,
+            m,
+            "Galerkin system",
+        )?;
+        let d = 8.0 * (2.0 * std::f64::consts::PI).sqrt() / 9.0 * q;
         if d.is_finite() && d > 0.0 {
             Ok(d)
         } else {
@@ -451,6 +418,58 @@ impl System {
             })
         }
     }
+}
+
+/// `rhs . M^-1 rhs` with the first `m` of the `n` basis functions (`matrix`, `gram`: `n x n`,
+/// row-major), solved in the basis orthonormalised by the Maxwellian Gram matrix: Cholesky
+/// `G = L L^T` of the leading block, then `T = L^-1` applied to `M` on both sides and to `rhs`
+/// (the self-diffusion solve and the intruder's share it; `what` names the system in errors).
+pub(super) fn orthonormal_quadratic_form(
+    matrix: &[f64],
+    gram: &[f64],
+    rhs: &[f64],
+    n: usize,
+    m: usize,
+    what: &str,
+) -> Result<f64, TheoryError> {
+    let what = || format!("{what} with {m} basis functions");
+    let mut l = vec![0.0; m * m];
+    for i in 0..m {
+        for j in 0..=i {
+            let s = gram[i * n + j] - (0..j).map(|k| l[i * m + k] * l[j * m + k]).sum::<f64>();
+            if i == j {
+                // NaN fails too
+                if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+                    return Err(TheoryError::Singular {
+                        what: format!("{}: Gram matrix not positive", what()),
+                    });
+                }
+                l[i * m + i] = s.sqrt();
+            } else {
+                l[i * m + j] = s / l[j * m + j];
+            }
+        }
+    }
+    // T = L^-1 applied to the columns of a vector / matrix by forward substitution
+    let forward = |v: &mut [f64], stride: usize| {
+        for i in 0..m {
+            let s: f64 = (0..i).map(|k| l[i * m + k] * v[k * stride]).sum();
+            v[i * stride] = (v[i * stride] - s) / l[i * m + i];
+        }
+    };
+    let mut a: Vec<f64> = (0..m)
+        .flat_map(|i| matrix[i * n..i * n + m].to_vec())
+        .collect();
+    for col in 0..m {
+        forward(&mut a[col..], m); // T M (column by column)
+    }
+    for row in 0..m {
+        forward(&mut a[row * m..], 1); // (T M) T^T (row by row)
+    }
+    let mut b = rhs[..m].to_vec();
+    forward(&mut b, 1);
+    let x = super::linalg::solve(a, b.clone(), &what())?;
+    Ok(x.iter().zip(&b).map(|(p, q)| p * q).sum())
 }
 
 /// Checks the inputs as [`super::galerkin::d_over_de`] does.

@@ -161,26 +161,7 @@ fn resume_during_the_automatic_transient_gives_the_uninterrupted_result() {
     assert_eq!(interrupted_run_of(d, "-TERM", AUTO_ARGS), 1);
     let stopped = json(&d.join("stopped.json"));
     println!("stopped at: {}", stopped["window"]);
-    let o = dsmc(d)
-        .args(["--resume", "ck.bin", "--quiet", "--out", "resumed.json"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let o = dsmc(d)
-        .args(AUTO_ARGS)
-        .args(["--out", "straight.json"])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0));
-    let (resumed, straight) = (
-        json(&d.join("resumed.json")),
-        json(&d.join("straight.json")),
-    );
+    let (resumed, straight) = resume_and_run_straight(d, AUTO_ARGS);
     assert_eq!(straight["window"]["transient_stop_reason"], "reached");
     assert_eq!(physics(&resumed), physics(&straight));
 }
