@@ -23,11 +23,11 @@
 //! between its collisions; a collision at time `t` that changes `v` to `v'` adds `(v - v') t`,
 //! and the closing pass of the step (`step.rs`) restores `x(dt) = x + v dt`.
 
-use crate::model::{Material, collide_rough, collide_smooth, sample_contact_direction};
+use crate::model::{Material, collide_rough, collide_smooth, sample_contact_direction, vec3};
 use crate::observe::{BlockMoments, Sum};
 use crate::rng::{Rng, exact_f64, unit_f64};
-use rand::{Rng as _, RngExt};
-use rand_distr::StandardNormal;
+use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
 
 /// Mutable views of one block's particles (spin and tracking slices are empty when off).
 pub struct BlockView<'a> {
@@ -119,12 +119,12 @@ fn candidate<const PACKED: bool>(rng: &mut Rng, g: usize) -> (usize, usize, u64)
 
 /// `Gamma(k, 1)` for an integer `k >= 1`: the sum of `k` standard exponentials, by the exact
 /// rejection method of Marsaglia & Tsang (2000) — about one normal and one uniform whatever `k`.
-#[inline]
+#[inline(always)]
 fn gamma_int(k: u32, rng: &mut Rng) -> f64 {
     let d = exact_f64(k as u64) - 1.0 / 3.0;
     let c = 1.0 / (9.0 * d).sqrt();
     loop {
-        let x: f64 = rng.sample(StandardNormal);
+        let x: f64 = StandardNormal.sample(rng);
         let v = 1.0 + c * x;
         if v <= 0.0 {
             continue;
@@ -260,8 +260,8 @@ pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool,
     };
     if g < 2 {
         st.s2_at.resize(checkpoints + 1, start.s2);
-        let v = b.v.each_ref().map(|a| a.as_ptr());
-        let s = b.s.each_ref().map(|a| a.as_ptr());
+        let v = vec3::each(|k| b.v[k].as_ptr());
+        let s = vec3::each(|k| b.s[k].as_ptr());
         // SAFETY: the block's own slices, not written during the call
         unsafe { spectator.advance(0.0, dt, v, s, g, start.vmax2) };
         return st;
@@ -271,11 +271,11 @@ pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool,
     // every spin (tracking; with VACF also `u`) slice has length `g` (asserted above); the slices themselves are
     // not touched while the pointers are in use.
     let ptrs = Ptrs {
-        v: b.v.each_mut().map(|a| a.as_mut_ptr()),
-        s: b.s.each_mut().map(|a| a.as_mut_ptr()),
-        x: b.x.each_mut().map(|a| a.as_mut_ptr()),
-        p: b.p.each_mut().map(|a| a.as_mut_ptr()),
-        u: b.u.each_mut().map(|a| a.as_mut_ptr()),
+        v: vec3::each(|k| b.v[k].as_mut_ptr()),
+        s: vec3::each(|k| b.s[k].as_mut_ptr()),
+        x: vec3::each(|k| b.x[k].as_mut_ptr()),
+        p: vec3::each(|k| b.p[k].as_mut_ptr()),
+        u: vec3::each(|k| b.u[k].as_mut_ptr()),
     };
     let s2 = if g <= PACKED_MAX {
         unsafe {
@@ -392,7 +392,10 @@ unsafe fn run<
     let (mut cands, mut colls, mut viols) = (0u64, 0u64, 0u64);
     // the time of the gas's last change (the spectator's interval starts there)
     let mut t_last = 0.0;
-    let (vr, sr) = (v.map(|a| a as *const f64), s.map(|a| a as *const f64));
+    let (vr, sr) = (
+        vec3::each(|k| v[k] as *const f64),
+        vec3::each(|k| s[k] as *const f64),
+    );
     'step: loop {
         // the candidates up to the next accepted one (the inner loop, run ~4 times per collision)
         let (i, j, gg) = loop {
@@ -454,10 +457,10 @@ unsafe fn run<
         if TRACK {
             // `x - v t` is continuous at the collision: `x' = x + (v - v') t`, where the change
             // of `v` is opposite for the two particles (momentum is conserved; up to rounding)
-            let d: [f64; 3] = std::array::from_fn(|k| (v1[k] - a[k]) * t);
+            let d: [f64; 3] = vec3::each(|k| (v1[k] - a[k]) * t);
             let (x1, x2) = (ld(x, i), ld(x, j));
-            let xi: [f64; 3] = std::array::from_fn(|k| x1[k] + d[k]);
-            let xj: [f64; 3] = std::array::from_fn(|k| x2[k] - d[k]);
+            let xi: [f64; 3] = vec3::each(|k| x1[k] + d[k]);
+            let xj: [f64; 3] = vec3::each(|k| x2[k] - d[k]);
             sto(x, j, xi);
             sto(x, i, xj);
             let (p1, p2) = (ld(p, i), ld(p, j));
@@ -570,7 +573,8 @@ type Lanes = [f64; LANES];
 
 #[inline(always)]
 fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
-    std::array::from_fn(f)
+    // not `std::array::from_fn`: see `vec3::each`
+    [f(0), f(1), f(2), f(3)]
 }
 
 /// Particles of the opening pass whose moment terms are summed plainly before the partial sums
@@ -657,7 +661,7 @@ fn group<const SPIN: bool>(
     lambda: f64,
     shift: [f64; 3],
 ) -> ([Lanes; 3], [Lanes; 3]) {
-    let v: [Lanes; 3] = std::array::from_fn(|k| {
+    let v: [Lanes; 3] = vec3::each(|k| {
         lanes(|l| {
             if l < m {
                 lambda * (v[k][l] - shift[k])
@@ -680,7 +684,7 @@ fn group<const SPIN: bool>(
             p.vmax2[l]
         }
     });
-    let s: [Lanes; 3] = std::array::from_fn(|k| lanes(|l| lambda * s[k][l]));
+    let s: [Lanes; 3] = vec3::each(|k| lanes(|l| lambda * s[k][l]));
     if SPIN {
         let s2 = lanes(|l| s[0][l] * s[0][l] + s[1][l] * s[1][l] + s[2][l] * s[2][l]);
         let vs = lanes(|l| v[0][l] * s[0][l] + v[1][l] * s[1][l] + v[2][l] * s[2][l]);
@@ -834,7 +838,7 @@ pub unsafe fn prepare_runs<const SPIN: bool>(
         for i in 0..n {
             let mut w2 = 0.0;
             for k in 0..3 {
-                let z: f64 = rng.sample(StandardNormal);
+                let z: f64 = StandardNormal.sample(rng);
                 let dv = *sd * z;
                 vv[k][i] += dv;
                 p.kick[k] += dv;

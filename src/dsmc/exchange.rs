@@ -13,6 +13,7 @@ pub(super) fn exchange_runs(lay: &Layout, offsets: &[usize], b: usize) -> usize 
 /// Run `j` of block `b`'s exchange as `(index in the old gas, slot in the block, length)`:
 /// chunk `j < k` from block `(b + offsets[j]) mod m`, then the extra particle of a long block
 /// from its own place.
+#[inline]
 pub(super) fn exchange_run(
     lay: &Layout,
     offsets: &[usize],

@@ -18,11 +18,11 @@
 //! each other. Displacements are held as `x - v t` within a step, as for the gas (`block.rs`).
 
 use super::block::{ACC_BITS, BlockView, Spectator, below};
-use crate::model::{IntruderMaterial, sample_contact_direction};
+use crate::model::{IntruderMaterial, sample_contact_direction, vec3};
 use crate::observe::BlockMoments;
 use crate::rng::{Rng, unit_f64};
-use rand::{Rng as _, RngExt};
-use rand_distr::StandardNormal;
+use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
 
 /// What a run's intruders are, resolved from the scene.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,7 +98,7 @@ impl<'a> IntruderBlock<'a> {
         };
         let mut vmax2 = 0.0f64;
         for i in 0..n {
-            let vi: [f64; 3] = std::array::from_fn(|k| lambda * (v[k][i] - shift[k]));
+            let vi: [f64; 3] = vec3::each(|k| lambda * (v[k][i] - shift[k]));
             let v2 = vi[0] * vi[0] + vi[1] * vi[1] + vi[2] * vi[2];
             for k in 0..3 {
                 v[k][i] = vi[k];
@@ -108,7 +108,7 @@ impl<'a> IntruderBlock<'a> {
             acc[4] += v2 * v2;
             vmax2 = vmax2.max(v2);
             if spin {
-                let si: [f64; 3] = std::array::from_fn(|k| lambda * s[k][i]);
+                let si: [f64; 3] = vec3::each(|k| lambda * s[k][i]);
                 for k in 0..3 {
                     s[k][i] = si[k];
                 }
@@ -149,7 +149,7 @@ impl<'a> IntruderBlock<'a> {
         let n = self.len();
         for k in 0..3 {
             for x in self.view.v[k][..n].iter_mut() {
-                let z: f64 = self.rng.sample(StandardNormal);
+                let z: f64 = StandardNormal.sample(&mut self.rng);
                 *x += sd * z;
             }
         }
@@ -212,9 +212,9 @@ impl Spectator for IntruderBlock<'_> {
         let gas_v = |j: usize| unsafe { [*v[0].add(j), *v[1].add(j), *v[2].add(j)] };
         let gas_s = |j: usize| unsafe { [*s[0].add(j), *s[1].add(j), *s[2].add(j)] };
         let view = &mut self.view;
-        let iv = view.v.each_mut().map(|a| a.as_mut_ptr());
-        let is = view.s.each_mut().map(|a| a.as_mut_ptr());
-        let ix = view.x.each_mut().map(|a| a.as_mut_ptr());
+        let iv = vec3::each(|k| view.v[k].as_mut_ptr());
+        let is = vec3::each(|k| view.s[k].as_mut_ptr());
+        let ix = vec3::each(|k| view.x[k].as_mut_ptr());
         let ld = |a: [*mut f64; 3], i: usize| unsafe { [*a[0].add(i), *a[1].add(i), *a[2].add(i)] };
         // a candidate from one 64-bit word when both ranges fit 21 bits (as the gas's
         // `candidate`: exact, Lemire's rejection on the rare remainder that needs it)

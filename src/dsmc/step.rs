@@ -10,10 +10,10 @@ use crate::dsmc::block::{
     prepare_runs,
 };
 use crate::gas::Gas;
+use crate::model::vec3;
 use crate::observe::BlockMoments;
 use crate::rng::{Purpose, Rng, stream};
-use rand::RngExt;
-use rand_distr::StandardNormal;
+use rand_distr::{Distribution, StandardNormal};
 use std::sync::atomic::Ordering;
 
 /// Per-step instructions for every block.
@@ -78,7 +78,7 @@ pub(super) struct IntruderReport {
 fn kick(v: &mut [&mut [f64]; 3], sd: f64, rng: &mut Rng, acc: &mut [f64; 3]) {
     for k in 0..3 {
         for x in v[k].iter_mut() {
-            let z: f64 = rng.sample(StandardNormal);
+            let z: f64 = StandardNormal.sample(rng);
             let dv = sd * z;
             *x += dv;
             acc[k] += dv;
@@ -471,6 +471,13 @@ fn close<const SEG: bool, const PREV: bool>(view: &mut BlockView<'_>, dt: f64) -
 
 const CLOSE_LANES: usize = 4;
 type CloseLanes = [f64; CLOSE_LANES];
+const _: () = assert!(CLOSE_LANES == 4);
+
+/// Lanes from their index (not `std::array::from_fn`: see `vec3::each`).
+#[inline(always)]
+fn close_lanes(f: impl Fn(usize) -> f64) -> CloseLanes {
+    [f(0), f(1), f(2), f(3)]
+}
 
 /// `M <= CLOSE_LANES` particles from `i` for [`close`]; lanes beyond `M` hold zeros, whose terms
 /// are exact zeros, and are not stored.
@@ -487,7 +494,7 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
     (x2s, q): &mut (CloseLanes, CloseLanes),
 ) {
     let ld = |a: &[f64]| -> CloseLanes {
-        std::array::from_fn(|l| {
+        close_lanes(|l| {
             if l < M {
                 unsafe { *a.get_unchecked(i + l) }
             } else {
@@ -500,12 +507,11 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
             unsafe { *a.get_unchecked_mut(i + l) = y };
         }
     };
-    let d: [CloseLanes; 3] = std::array::from_fn(|k| {
+    let d: [CloseLanes; 3] = vec3::each(|k| {
         let (xk, vk) = (ld(x[k]), ld(v[k]));
-        std::array::from_fn(|l| xk[l] + vk[l] * dt)
+        close_lanes(|l| xk[l] + vk[l] * dt)
     });
-    let d2: CloseLanes =
-        std::array::from_fn(|l| d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]);
+    let d2: CloseLanes = close_lanes(|l| d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]);
     for l in 0..CLOSE_LANES {
         x2s[l] += d2[l];
     }
@@ -543,7 +549,7 @@ mod tests {
     /// long block's extra particle, chunks that do not divide the blocks, and without spins.
     #[test]
     fn fused_opening_matches_gather_then_transform() {
-        use rand::SeedableRng;
+        use rand::{RngExt, SeedableRng};
         for (n, block, chunks, spin) in [
             (10_001, 4096, 16, true),
             (12_290, 4096, 5, true),
@@ -688,7 +694,7 @@ mod tests {
                 };
                 let (mut want_x2, mut want_q) = (0.0, 0.0);
                 for i in 0..n {
-                    let d: [f64; 3] = std::array::from_fn(|k| x0[k][i] + v0[k][i] * dt);
+                    let d: [f64; 3] = vec3::each(|k| x0[k][i] + v0[k][i] * dt);
                     let d2 = d.iter().map(|a| a * a).sum::<f64>();
                     want_x2 += d2;
                     if prev {

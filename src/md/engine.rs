@@ -19,7 +19,7 @@
 
 use super::MdError;
 use super::tree::EventTree;
-use crate::model::vec3::{V3, dot, norm2, sub};
+use crate::model::vec3::{self, V3, dot, norm2, sub};
 use crate::model::{IntruderMaterial, Material, collide_rough, collide_smooth};
 
 const NONE: u32 = u32::MAX;
@@ -640,7 +640,7 @@ impl Engine {
         let Particle { b, s } = &mut self.p[i];
         // minima by `minsd` and integer selects: which wall comes first is a coin toss
         let w = s.wall_t;
-        let d = [0, 1, 2].map(|k| 2 * k as u8 + (b.v[k] > 0.0) as u8);
+        let d = vec3::each(|k| 2 * k as u8 + (b.v[k] > 0.0) as u8);
         let dir = if w[1] < w[0] { d[1] } else { d[0] };
         let w01 = w[0].min(w[1]);
         let dir = if w[2] < w01 { d[2] } else { dir };
@@ -653,7 +653,7 @@ impl Engine {
     /// Next cell crossing of `i` after its trajectory changed.
     #[inline(always)]
     fn predict_crossing(&mut self, i: usize) {
-        self.p[i].s.wall_t = [0, 1, 2].map(|k| self.wall_time(i, k));
+        self.p[i].s.wall_t = vec3::each(|k| self.wall_time(i, k));
         self.next_crossing(i);
     }
 
@@ -903,7 +903,10 @@ impl Engine {
 
     /// Position of `i` now, wrapped into the box.
     pub fn position(&self, i: usize) -> V3 {
-        self.pos_now(i).map(|x| x.rem_euclid(self.l))
+        {
+            let x = self.pos_now(i);
+            vec3::each(|k| x[k].rem_euclid(self.l))
+        }
     }
 
     /// Particles per cell (cells of the event engine).

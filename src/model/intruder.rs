@@ -12,7 +12,7 @@
 //! (`m01 = 1/2`, `kappa01 = q`) this is exactly [`super::collide_rough`].
 
 use super::collision::{Material, MaterialError};
-use super::vec3::{V3, cross, dot, scale, sub};
+use super::vec3::{self, V3, cross, dot, scale, sub};
 
 /// How the white-noise thermostat drives an intruder (PHYSICS.md): `EqualPower` kicks of
 /// variance `chi^2 (m/m0) dt` per component (every particle receives the mean power `m chi^2`),
@@ -144,9 +144,9 @@ impl IntruderMaterial {
         let ssum = [s0[0] + s1[0], s0[1] + s1[1], s0[2] + s1[2]];
         let nxs = cross(n, ssum);
         // g_c = g - n x S; its normal part is g.n exactly (n . (n x S) = 0)
-        let gct: V3 = std::array::from_fn(|k| g[k] - nxs[k] - gn * n[k]);
+        let gct: V3 = vec3::each(|k| g[k] - nxs[k] - gn * n[k]);
         let (a, b) = (2.0 * self.m01 * self.a01, 2.0 * self.m01 * self.eta01);
-        let j = std::array::from_fn(|k| a * gn * n[k] + b * gct[k]);
+        let j = vec3::each(|k| a * gn * n[k] + b * gct[k]);
         (j, scale(b, cross(n, gct)))
     }
 
@@ -195,7 +195,7 @@ impl IntruderMaterial {
         let g = sub(v0, v1);
         let gn = dot(g, n);
         let nxs = cross(n, [s0[0] + s1[0], s0[1] + s1[1], s0[2] + s1[2]]);
-        let gct: V3 = std::array::from_fn(|k| g[k] - nxs[k] - gn * n[k]);
+        let gct: V3 = vec3::each(|k| g[k] - nxs[k] - gn * n[k]);
         let k = self.kappa01;
         0.5 * self.m01
             * ((1.0 - self.eps0 * self.eps0) * gn * gn
@@ -226,7 +226,7 @@ mod tests {
     use rand_distr::StandardNormal;
 
     fn gauss3(rng: &mut Rng, s: f64) -> V3 {
-        std::array::from_fn(|_| s * rng.sample::<f64, _>(StandardNormal))
+        vec3::each(|_| s * rng.sample::<f64, _>(StandardNormal))
     }
 
     fn unit(rng: &mut Rng) -> V3 {
@@ -282,11 +282,11 @@ mod tests {
             // q0 m0 s0 - m0 n x v0 and q s1 + n x v1
             let l0 = |v: V3, s: V3| -> V3 {
                 let nxv = cross(n, v);
-                std::array::from_fn(|k| im.q0 * m0 * s[k] - m0 * nxv[k])
+                vec3::each(|k| im.q0 * m0 * s[k] - m0 * nxv[k])
             };
             let l1 = |v: V3, s: V3| -> V3 {
                 let nxv = cross(n, v);
-                std::array::from_fn(|k| im.q * s[k] + nxv[k])
+                vec3::each(|k| im.q * s[k] + nxv[k])
             };
             let (before0, after0) = (l0(v0, s0), l0(a0, b0));
             let (before1, after1) = (l1(v1, s1), l1(a1, b1));
@@ -303,7 +303,7 @@ mod tests {
             // restitution of the contact velocity
             let gc = |v0: V3, v1: V3, s0: V3, s1: V3| -> V3 {
                 let nxs = cross(n, [s0[0] + s1[0], s0[1] + s1[1], s0[2] + s1[2]]);
-                std::array::from_fn(|k| v0[k] - v1[k] - nxs[k])
+                vec3::each(|k| v0[k] - v1[k] - nxs[k])
             };
             let (g, g2) = (gc(v0, v1, s0, s1), gc(a0, a1, b0, b1));
             let (gn, gn2) = (dot(g, n), dot(g2, n));

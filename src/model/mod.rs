@@ -31,6 +31,13 @@ impl Mode {
 /// Three-vector helpers on plain arrays (no allocation, inlined in the hot loop).
 pub mod vec3 {
     pub type V3 = [f64; 3];
+    /// `[f(0), f(1), f(2)]`: `std::array::from_fn` for the hot loop. The standard one calls its
+    /// closure through an adapter that a build without cross-unit LTO does not inline (1.7x the
+    /// instructions per collision, validation/README.md "Build time").
+    #[inline(always)]
+    pub fn each<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
+        [f(0), f(1), f(2)]
+    }
     #[inline(always)]
     pub fn dot(a: V3, b: V3) -> f64 {
         a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

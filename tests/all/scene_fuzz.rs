@@ -1,9 +1,10 @@
-//! Bad input, tried in bulk (proptest): the scene parser and validator never panic on
+//! Bad input, tried in bulk (a seeded generator of random JSON): the scene parser and validator never panic on
 //! arbitrary JSON or arbitrary numbers, and every rejection names the offending field.
 //! Cases per run: 2000 + 2000 + 2000 + 1000 = 7000 (recorded in validation/README.md).
 
 use dsmc::scene::{Scene, SceneFile};
-use proptest::prelude::*;
+use rand::{Rng as _, RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 
@@ -37,60 +38,114 @@ const FIELDS: &[&str] = &[
     "start",
 ];
 
-fn arb_number() -> impl Strategy<Value = Value> {
-    prop_oneof![
-        any::<f64>()
-            .prop_filter("JSON numbers are finite", |x| x.is_finite())
-            .prop_map(|x| json!(x)),
-        any::<i64>().prop_map(|x| json!(x)),
-        any::<u64>().prop_map(|x| json!(x)),
-        prop_oneof![
-            Just(0.0),
-            Just(-0.0),
-            Just(1.0),
-            Just(-1.0),
-            Just(2.0 / 3.0),
-            Just(1e308),
-            Just(-1e308),
-            Just(5e-324)
-        ]
-        .prop_map(|x| json!(x)),
-    ]
+/// Random JSON from a seeded generator (the same documents every run; a failure prints the
+/// document, and its case number reruns it). Its shapes: numbers of every kind (any bit
+/// pattern, integers at the `i64` and `u64` edges, the boundary values below), short strings,
+/// the scene's own words, and arrays and objects nested up to 3 deep, the objects keyed by the
+/// scene's field names or by random ones.
+struct Gen(Xoshiro256PlusPlus);
+
+impl Gen {
+    fn new(seed: u64) -> Gen {
+        Gen(Xoshiro256PlusPlus::seed_from_u64(seed))
+    }
+    fn below(&mut self, n: usize) -> usize {
+        self.0.random_range(0..n)
+    }
+    /// Any `f64`: a random bit pattern (so subnormals, huge and tiny exponents, NaN payloads)
+    /// or one of the special values that a bit pattern almost never hits.
+    fn any_f64(&mut self) -> f64 {
+        const SPECIAL: [f64; 10] = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE,
+            5e-324,
+            f64::MAX,
+            f64::MIN,
+            f64::EPSILON,
+        ];
+        if self.below(4) == 0 {
+            SPECIAL[self.below(SPECIAL.len())]
+        } else {
+            f64::from_bits(self.0.next_u64())
+        }
+    }
+    fn number(&mut self) -> Value {
+        const EDGES: [f64; 8] = [0.0, -0.0, 1.0, -1.0, 2.0 / 3.0, 1e308, -1e308, 5e-324];
+        match self.below(4) {
+            0 => loop {
+                let x = f64::from_bits(self.0.next_u64());
+                if x.is_finite() {
+                    break json!(x);
+                }
+            },
+            1 => json!(self.0.next_u64() as i64),
+            2 => json!(self.0.next_u64()),
+            _ => json!(EDGES[self.below(EDGES.len())]),
+        }
+    }
+    fn word(&mut self, alphabet: &[u8], lo: usize, hi: usize) -> String {
+        let len = lo + self.below(hi - lo + 1);
+        (0..len)
+            .map(|_| alphabet[self.below(alphabet.len())] as char)
+            .collect()
+    }
+    fn leaf(&mut self) -> Value {
+        const WORDS: [&str; 8] = [
+            "hcs",
+            "thermostat",
+            "md",
+            "dsmc",
+            "spin",
+            "gas",
+            "none",
+            "NaN",
+        ];
+        match self.below(5) {
+            0 => Value::Null,
+            1 => Value::Bool(self.below(2) == 1),
+            2 => self.number(),
+            3 => Value::String(self.word(b"abcdefghijklmnopqrstuvwxyz_ ", 0, 12)),
+            _ => Value::String(WORDS[self.below(WORDS.len())].into()),
+        }
+    }
+    fn json(&mut self, depth: usize) -> Value {
+        if depth == 0 || self.below(2) == 0 {
+            return self.leaf();
+        }
+        match self.below(3) {
+            0 => Value::Array((0..self.below(4)).map(|_| self.json(depth - 1)).collect()),
+            1 => Value::Object(
+                (0..self.below(6))
+                    .map(|_| {
+                        (
+                            FIELDS[self.below(FIELDS.len())].to_string(),
+                            self.json(depth - 1),
+                        )
+                    })
+                    .collect(),
+            ),
+            _ => Value::Object(
+                (0..self.below(3))
+                    .map(|_| {
+                        (
+                            self.word(b"abcdefghijklmnopqrstuvwxyz", 1, 8),
+                            self.json(depth - 1),
+                        )
+                    })
+                    .collect(),
+            ),
+        }
+    }
 }
 
-fn arb_json() -> impl Strategy<Value = Value> {
-    let leaf = prop_oneof![
-        Just(Value::Null),
-        any::<bool>().prop_map(Value::Bool),
-        arb_number(),
-        "[a-z_ ]{0,12}".prop_map(Value::String),
-        prop_oneof![
-            Just("hcs"),
-            Just("thermostat"),
-            Just("md"),
-            Just("dsmc"),
-            Just("spin"),
-            Just("gas"),
-            Just("none"),
-            Just("NaN")
-        ]
-        .prop_map(|s| Value::String(s.into())),
-    ];
-    leaf.prop_recursive(3, 24, 6, |inner| {
-        prop_oneof![
-            prop::collection::vec(inner.clone(), 0..4).prop_map(Value::Array),
-            prop::collection::vec(
-                (
-                    prop::sample::select(FIELDS).prop_map(String::from),
-                    inner.clone()
-                ),
-                0..6
-            )
-            .prop_map(|kv| Value::Object(kv.into_iter().collect())),
-            prop::collection::vec(("[a-z]{1,8}", inner), 0..3)
-                .prop_map(|kv| Value::Object(kv.into_iter().collect())),
-        ]
-    })
+/// `cases` documents from the generator of `seed`, with their case numbers.
+fn cases(seed: u64, cases: usize) -> impl Iterator<Item = (usize, Value)> {
+    let mut g = Gen::new(seed);
+    (0..cases).map(move |k| (k, g.json(3)))
 }
 
 /// Parses and resolves; on rejection returns the error's field.
@@ -107,48 +162,115 @@ fn check(text: &str) -> Result<(), String> {
         })
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, .. ProptestConfig::default() })]
-
-    #[test]
-    fn arbitrary_json_never_panics(v in arb_json()) {
+#[test]
+fn arbitrary_json_never_panics() {
+    for (_, v) in cases(1, 2000) {
         let _ = check(&v.to_string());
-    }
-
-    #[test]
-    fn arbitrary_objects_are_rejected_naming_a_field_they_hold(v in arb_json()) {
-        if let Value::Object(o) = &v
-            && let Err(field) = check(&v.to_string()) {
-                let named = o.keys().any(|k| field.contains(k.as_str()));
-                prop_assert!(named || field.contains("scene field `.`"), "{field} names none of {:?}", o.keys().collect::<Vec<_>>());
-            }
-    }
-
-    #[test]
-    fn arbitrary_values_in_one_field_of_a_valid_scene(field in prop::sample::select(FIELDS), value in arb_json()) {
-        let mut scene = json!({"eps": 0.9, "beta": 0.9, "q": 0.4, "particles": 1000});
-        scene[field] = value;
-        if let Err(f) = check(&scene.to_string()) {
-            // the rejection names the field that was changed (a nested object: its path)
-            prop_assert!(f.contains(field), "{f} vs {field}");
-        }
     }
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 1000, failure_persistence: None, .. ProptestConfig::default() })]
+#[test]
+fn arbitrary_objects_are_rejected_naming_a_field_they_hold() {
+    let mut rejected = 0;
+    for (k, v) in cases(2, 2000) {
+        if let Value::Object(o) = &v
+            && let Err(field) = check(&v.to_string())
+        {
+            rejected += 1;
+            let named = o.keys().any(|k| field.contains(k.as_str()));
+            assert!(
+                named || field.contains("scene field `.`"),
+                "case {k}: {field} names none of {:?} in {v}",
+                o.keys().collect::<Vec<_>>()
+            );
+        }
+    }
+    // the generator's objects reach the validator (seed 2: 498 of the 2000 documents)
+    assert!(rejected > 300, "only {rejected} objects rejected");
+}
 
-    #[test]
-    fn arbitrary_floats_including_nan_and_infinities(eps in any::<f64>(), beta in any::<f64>(), q in any::<f64>(), r0 in any::<f64>()) {
-        // non-finite values cannot be written in JSON but arrive through the flags
-        let f = SceneFile { eps: Some(eps), beta: Some(beta), q: Some(q), r0: Some(r0), particles: Some(100), ..SceneFile::default() };
-        let ok = |x: f64, lo: f64, hi: f64| x.is_finite() && x >= lo && x <= hi;
+#[test]
+fn arbitrary_values_in_one_field_of_a_valid_scene() {
+    let mut g = Gen::new(3);
+    let mut rejected = 0;
+    for k in 0..2000 {
+        let field = FIELDS[g.below(FIELDS.len())];
+        let value = g.json(3);
+        let mut scene = json!({"eps": 0.9, "beta": 0.9, "q": 0.4, "particles": 1000});
+        scene[field] = value;
+        if let Err(f) = check(&scene.to_string()) {
+            rejected += 1;
+            // the rejection names the field that was changed (a nested object: its path)
+            assert!(f.contains(field), "case {k}: {f} vs {field} in {scene}");
+        }
+    }
+    assert!(
+        rejected > 1000,
+        "only {rejected} of 2000 changed scenes rejected"
+    );
+}
+
+#[test]
+fn arbitrary_floats_including_nan_and_infinities() {
+    let mut g = Gen::new(4);
+    let ok = |x: f64, lo: f64, hi: f64| x.is_finite() && x >= lo && x <= hi;
+    let (mut accepted, mut rejected) = (0, 0);
+    for k in 0..1000 {
+        // non-finite values cannot be written in JSON but arrive through the flags; half of
+        // the draws are in range, so that accepted scenes are tried too
+        let mut draw = |lo: f64, hi: f64| {
+            if g.below(2) == 0 {
+                lo + (hi - lo) * g.0.random::<f64>()
+            } else {
+                g.any_f64()
+            }
+        };
+        let (eps, beta, q, r0) = (
+            draw(-1.0, 1.0),
+            draw(-1.0, 1.0),
+            draw(0.0, 2.0 / 3.0),
+            draw(0.0, 10.0),
+        );
+        let f = SceneFile {
+            eps: Some(eps),
+            beta: Some(beta),
+            q: Some(q),
+            r0: Some(r0),
+            particles: Some(100),
+            ..SceneFile::default()
+        };
         match Scene::resolve(&f, &BTreeMap::new()) {
-            Ok(s) => prop_assert!(ok(s.eps, -1.0, 1.0) && ok(s.beta, -1.0, 1.0) && s.q > 0.0 && s.q <= 2.0 / 3.0 + 1e-12 && s.r0 >= 0.0),
+            Ok(s) => {
+                accepted += 1;
+                assert!(
+                    ok(s.eps, -1.0, 1.0)
+                        && ok(s.beta, -1.0, 1.0)
+                        && s.q > 0.0
+                        && s.q <= 2.0 / 3.0 + 1e-12
+                        && s.r0 >= 0.0,
+                    "case {k}: accepted {eps} {beta} {q} {r0}"
+                )
+            }
             Err(e) => {
-                let culprit = if !ok(eps, -1.0, 1.0) { "eps" } else if !ok(beta, -1.0, 1.0) { "beta" } else if !(q.is_finite() && q > 0.0 && q <= 2.0 / 3.0 + 1e-12) { "q" } else { "r0" };
-                prop_assert!(e.field.contains(culprit), "{e} should name {culprit}");
+                rejected += 1;
+                let culprit = if !ok(eps, -1.0, 1.0) {
+                    "eps"
+                } else if !ok(beta, -1.0, 1.0) {
+                    "beta"
+                } else if !(q.is_finite() && q > 0.0 && q <= 2.0 / 3.0 + 1e-12) {
+                    "q"
+                } else {
+                    "r0"
+                };
+                assert!(
+                    e.field.contains(culprit),
+                    "case {k}: {e} should name {culprit}"
+                );
             }
         }
     }
+    assert!(
+        accepted > 100 && rejected > 300,
+        "{accepted} accepted, {rejected} rejected"
+    );
 }
