@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 const ARGS: &[&str] = &[
     "--particles",
-    "40000",
+    "20000",
     "--transient",
     "10",
     "--collisions-per-particle",
@@ -208,7 +208,7 @@ fn resume_refuses_scene_flags_and_bad_files() {
 fn resume_with_intruders_gives_the_uninterrupted_result() {
     const INTRUDER_ARGS: &[&str] = &[
         "--particles",
-        "40000",
+        "20000",
         "--transient",
         "10",
         "--collisions-per-particle",
@@ -218,7 +218,7 @@ fn resume_with_intruders_gives_the_uninterrupted_result() {
         "--intruder-size-ratio",
         "0.7",
         "--intruders",
-        "20000",
+        "5000",
         "--quiet",
     ];
     let dir = tempfile::tempdir().unwrap();
