@@ -12,6 +12,34 @@
 //! `Theta(-g_z) |g_z|` (the contact vector is fixed to `e = z`; see [`Measure::Collision`]).
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A map keyed by monomial keys. The integrals' maps are only filled and read (their order
+/// never reaches a result: [`param_poly`] sorts), so they need no protection against crafted
+/// keys, and the standard SipHash cost a fifth of a theory block's time.
+type KeyMap<V> = HashMap<Key, V, BuildHasherDefault<KeyHasher>>;
+
+/// Multiply-rotate hashing of a `u128` key (the two halves folded with odd constants).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    fn write_u128(&mut self, x: u128) {
+        self.write_u64(x as u64);
+        self.write_u64((x >> 64) as u64);
+    }
+}
 
 /// Number of variables of a [`Poly`].
 pub const N_VARS: usize = 17;
@@ -270,21 +298,45 @@ fn half_line_moment(n: u32) -> f64 {
 
 /// Largest exponent per kinematic variable the moment tables cover.
 const MAX_EXP: usize = 40;
+/// Length of a moment table's row: every index two exponent fields can sum to (`2 FIELD`), so
+/// that a lookup needs no bounds check; the entries beyond [`MAX_EXP`] are NaN, which a
+/// construction error's integral carries rather than a wrong finite number.
+const TABLE_LEN: usize = 128;
+const _: () = assert!((2 * FIELD as usize) < TABLE_LEN && TABLE_LEN.is_power_of_two());
 
 /// Per-slot one-dimensional moment tables of a measure, and the mask of slots whose odd moments
 /// vanish (used to discard most monomials with one AND).
 struct MomentTable {
-    m: [[f64; MAX_EXP + 1]; N_KIN],
+    m: [[f64; TABLE_LEN]; N_KIN],
     odd_mask: Key,
     prefactor: f64,
 }
 
 impl MomentTable {
+    /// The table of `measure`, built once per process (a block's integrals ask for it thousands
+    /// of times; building it was a fifth of a theory block's time).
+    fn of(measure: Measure) -> &'static MomentTable {
+        static TABLES: std::sync::OnceLock<[MomentTable; 3]> = std::sync::OnceLock::new();
+        let t = TABLES.get_or_init(|| {
+            [
+                Measure::Collision,
+                Measure::CollisionTracer,
+                Measure::Single,
+            ]
+            .map(MomentTable::new)
+        });
+        match measure {
+            Measure::Collision => &t[0],
+            Measure::CollisionTracer => &t[1],
+            Measure::Single => &t[2],
+        }
+    }
+
     fn new(measure: Measure) -> Self {
-        let mut m = [[0.0; MAX_EXP + 1]; N_KIN];
+        let mut m = [[f64::NAN; TABLE_LEN]; N_KIN];
         let mut odd_mask: Key = 0;
         for (slot, row) in m.iter_mut().enumerate() {
-            for (n, v) in row.iter_mut().enumerate() {
+            for (n, v) in row[..=MAX_EXP].iter_mut().enumerate() {
                 let n = n as u32;
                 *v = match (measure, slot) {
                     (Measure::Collision, s) if s == SLOT_G + 2 => half_line_moment(n),
@@ -345,7 +397,7 @@ impl ParamPoly {
 
 /// The accumulated parameter monomials (keys shifted past the kinematic fields) as a sorted
 /// [`ParamPoly`], times the measure's prefactor.
-fn param_poly(acc: HashMap<Key, f64>, prefactor: f64) -> ParamPoly {
+fn param_poly(acc: KeyMap<f64>, prefactor: f64) -> ParamPoly {
     let mut terms: Vec<([u8; N_PAR], f64)> = acc
         .into_iter()
         .filter(|t| t.1 != 0.0)
@@ -359,10 +411,10 @@ fn param_poly(acc: HashMap<Key, f64>, prefactor: f64) -> ParamPoly {
 /// symbolic. The product `p * w` is never built: the moments of each pair of monomials are
 /// accumulated directly, most of them rejected at once by the parity mask.
 pub fn integrate(p: &Poly, w: &Poly, measure: Measure) -> ParamPoly {
-    let table = MomentTable::new(measure);
+    let table = MomentTable::of(measure);
     const KIN_BITS: u32 = BITS * N_KIN as u32;
     let kin_mask: Key = (1 << KIN_BITS) - 1;
-    let mut acc: HashMap<Key, f64> = HashMap::new();
+    let mut acc: KeyMap<f64> = KeyMap::default();
     for &(kp, cp) in &p.terms {
         for &(kw, cw) in &w.terms {
             let k = kp + kw;
@@ -376,7 +428,7 @@ pub fn integrate(p: &Poly, w: &Poly, measure: Measure) -> ParamPoly {
                 // normal relative velocity. Degrees stay far below MAX_EXP; a larger one would
                 // be a construction error, reported as NaN rather than a wrong finite number.
                 let n = exponent(kin, slot) as usize;
-                v *= table.m[slot].get(n).copied().unwrap_or(f64::NAN);
+                v *= table.m[slot][n & (TABLE_LEN - 1)];
             }
             if v != 0.0 {
                 *acc.entry(k >> KIN_BITS).or_insert(0.0) += v;
@@ -433,12 +485,12 @@ impl Poly {
 /// zero), so the work is about `|a| |b| / 2^11` moment evaluations instead of `|a| |b|`.
 pub fn integrate_bilinear(a: &[&Poly], b: &[&Poly], measure: Measure) -> ParamPoly {
     assert_eq!(a.len(), b.len(), "integrate_bilinear: components differ");
-    let table = MomentTable::new(measure);
+    let table = MomentTable::of(measure);
     const KIN_BITS: u32 = BITS * N_KIN as u32;
     let kin_mask: Key = (1 << KIN_BITS) - 1;
-    let mut acc: HashMap<Key, f64> = HashMap::new();
+    let mut acc: KeyMap<f64> = KeyMap::default();
     for (pa, pb) in a.iter().zip(b) {
-        let mut groups: HashMap<Key, Vec<([u8; N_KIN], f64)>> = HashMap::new();
+        let mut groups: KeyMap<Vec<([u8; N_KIN], f64)>> = KeyMap::default();
         for &(k, c) in &pa.terms {
             assert!(
                 k & !kin_mask == 0,
@@ -456,10 +508,7 @@ pub fn integrate_bilinear(a: &[&Poly], b: &[&Poly], measure: Measure) -> ParamPo
             for (ea, ca) in group {
                 let mut v = *ca;
                 for s in 0..N_KIN {
-                    v *= table.m[s]
-                        .get(ea[s] as usize + eb[s])
-                        .copied()
-                        .unwrap_or(f64::NAN);
+                    v *= table.m[s][(ea[s] as usize + eb[s]) & (TABLE_LEN - 1)];
                 }
                 sum += v;
             }
