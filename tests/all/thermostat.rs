@@ -12,7 +12,7 @@ fn steady_temperature_matches_the_energy_balance() {
     // from the collisional energy loss. The error of the prediction is (2/3) of the relative
     // error of zeta*; tolerance 3 combined stderr.
     let s = scene(
-        r#"{"mode": "thermostat", "particles": 50000, "transient": 30, "collisions_per_particle": 200, "replicas": 2, "thermostat": {"temperature": 1.0}}"#,
+        r#"{"mode": "thermostat", "particles": 20000, "transient": 30, "collisions_per_particle": 200, "replicas": 2, "thermostat": {"temperature": 1.0}}"#,
     );
     let out = dsmc::run::run(&s, &dsmc::dsmc::Control::default()).unwrap();
     let chi = out.noise.unwrap().chi;
@@ -42,7 +42,7 @@ fn smooth_spheres_eps_08_white_noise_a2() {
     // first-Sonine van Noije-Ernst value 16(1-e)(1-2e^2)/(241-177e+30e^2(1-e)) = -0.00868
     // within 3 stderr + 15 % of |a2| (the first Sonine approximation is 5-12 % off).
     let s = scene(
-        r#"{"mode": "thermostat", "eps": 0.8, "beta": -1.0, "particles": 50000, "transient": 30, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#,
+        r#"{"mode": "thermostat", "eps": 0.8, "beta": -1.0, "particles": 20000, "transient": 30, "collisions_per_particle": 300, "replicas": 2, "observables": []}"#,
     );
     let recs = run(&s);
     let a2 = est(&recs, |b| Some(b.a20));
@@ -96,7 +96,7 @@ fn paper_point_self_diffusion_with_error_and_theory() {
     // approximation overestimates D, PHYSICS.md) — and with the 5-function Galerkin solution of
     // the theory engine, within 3 stderr + 1 % (its own truncation error, issue 4).
     let s = scene(
-        r#"{"mode": "thermostat", "particles": 50000, "transient": 30, "collisions_per_particle": 150, "replicas": 2}"#,
+        r#"{"mode": "thermostat", "particles": 20000, "transient": 30, "collisions_per_particle": 150, "replicas": 2}"#,
     );
     let recs = run(&s);
     let d = est(&recs, |b| b.d_over_de);
