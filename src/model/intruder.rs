@@ -223,10 +223,10 @@ mod tests {
     use crate::model::collide_rough;
     use crate::rng::Rng;
     use rand::{RngExt, SeedableRng};
-    use rand_distr::StandardNormal;
+    use rand_distr::{Distribution, StandardNormal};
 
     fn gauss3(rng: &mut Rng, s: f64) -> V3 {
-        vec3::each(|_| s * rng.sample::<f64, _>(StandardNormal))
+        vec3::each(|_| s * Distribution::<f64>::sample(&StandardNormal, &mut *rng))
     }
 
     fn unit(rng: &mut Rng) -> V3 {

@@ -14,6 +14,7 @@ mod effects;
 mod estimator;
 mod golden;
 mod hard_cases;
+mod hot_loop_source;
 mod interrupt;
 mod intruder;
 mod isa;

@@ -1,0 +1,67 @@
+//! The hot loops stay inlined in the `release` build, which has no LTO (Cargo.toml): their files
+//! build small arrays with `vec3::each` (or the files' own lane builders), not with
+//! `std::array::from_fn` or an array's `map`, and draw normals with `Distribution::sample`, not
+//! `RngExt::sample`. The standard ones call through adapters that a build without LTO does not
+//! inline: with `std::array::from_fn` in the stepping the default scene took 1.8 x the
+//! instructions per collision, the thermostat and the MD engine lost 22 % and 7 % (validation/
+//! README.md, "Build time"). Benchmarks show the speed; this keeps the cause from coming back.
+
+use std::path::Path;
+
+/// The files whose code runs per collision, per candidate or per event.
+const HOT: &[&str] = &[
+    "src/dsmc/block.rs",
+    "src/dsmc/step.rs",
+    "src/dsmc/intruder.rs",
+    "src/dsmc/exchange.rs",
+    "src/model/collision.rs",
+    "src/model/kernel.rs",
+    "src/model/intruder.rs",
+    "src/rng/exponential.rs",
+    "src/md/engine.rs",
+];
+
+/// Code lines of `text` (comments dropped) that contain `pat`, with their line numbers.
+fn code_lines_with(text: &str, pat: &str) -> Vec<(usize, String)> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| {
+            let code = l.split("//").next().unwrap_or("");
+            code.contains(pat)
+        })
+        .map(|(i, l)| (i + 1, l.trim().to_string()))
+        .collect()
+}
+
+#[test]
+fn hot_loop_files_avoid_the_adapters_that_stay_calls_without_lto() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut found = Vec::new();
+    for f in HOT {
+        let text = std::fs::read_to_string(root.join(f)).unwrap();
+        for pat in [
+            "std::array::from_fn(",
+            "each_ref().map(",
+            "each_mut().map(",
+            "[0, 1, 2].map(",
+            "rng.sample(",
+            "rng.sample::<",
+        ] {
+            for (n, l) in code_lines_with(&text, pat) {
+                found.push(format!("{f}:{n}: {l}"));
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "use vec3::each / Distribution::sample in the hot loop:\n{}",
+        found.join("\n")
+    );
+}
+
+#[test]
+fn the_guard_sees_what_it_forbids() {
+    let text = "let a = std::array::from_fn(|k| k); // std::array::from_fn(\n// [0, 1, 2].map(\n";
+    assert_eq!(code_lines_with(text, "std::array::from_fn(").len(), 1);
+    assert!(code_lines_with(text, "[0, 1, 2].map(").is_empty());
+}
