@@ -178,7 +178,9 @@ struct RunArgs {
     /// with intruders also D0_over_D, T0_over_T, R0_over_R.
     #[arg(long, default_value = "D_over_DE")]
     target_observable: String,
-    /// Stop after this many seconds with the best result so far.
+    /// Stop after this many seconds with the best result so far. The bound counts from the start
+    /// but cuts only the window (after its first batches, so that a result holds measurements)
+    /// and an automatic transient (at half of it); a fixed --transient runs to its end.
     #[arg(long, allow_negative_numbers = true)]
     max_wall_s: Option<f64>,
     /// Result file (written atomically); standard output without it.
