@@ -903,10 +903,8 @@ impl Engine {
 
     /// Position of `i` now, wrapped into the box.
     pub fn position(&self, i: usize) -> V3 {
-        {
-            let x = self.pos_now(i);
-            vec3::each(|k| x[k].rem_euclid(self.l))
-        }
+        let x = self.pos_now(i);
+        vec3::each(|k| x[k].rem_euclid(self.l))
     }
 
     /// Particles per cell (cells of the event engine).

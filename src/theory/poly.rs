@@ -19,13 +19,14 @@ use std::hash::{BuildHasherDefault, Hasher};
 /// keys, and the standard SipHash cost a fifth of a theory block's time.
 type KeyMap<V> = HashMap<Key, V, BuildHasherDefault<KeyHasher>>;
 
-/// Multiply-rotate hashing of a `u128` key (the two halves folded with odd constants).
+/// Multiply-rotate hashing of a `u128` key (its two halves, then the high bits folded into the
+/// low ones, which pick the bucket).
 #[derive(Default)]
 struct KeyHasher(u64);
 
 impl Hasher for KeyHasher {
     fn finish(&self) -> u64 {
-        self.0
+        self.0 ^ (self.0 >> 29)
     }
     fn write(&mut self, bytes: &[u8]) {
         for &b in bytes {
@@ -298,10 +299,13 @@ fn half_line_moment(n: u32) -> f64 {
 
 /// Largest exponent per kinematic variable the moment tables cover.
 const MAX_EXP: usize = 40;
-/// Length of a moment table's row: every index two exponent fields can sum to (`2 FIELD`), so
-/// that a lookup needs no bounds check; the entries beyond [`MAX_EXP`] are NaN, which a
-/// construction error's integral carries rather than a wrong finite number.
+/// Length of a moment table's row: every index a lookup can form (one exponent field in
+/// [`integrate`], at most `FIELD`; the sum of two in [`integrate_bilinear`], at most `2 FIELD`),
+/// so that a lookup needs no bounds check. The entries beyond [`MAX_EXP`] are NaN, which a
+/// degree too high for the tables carries into the integral rather than a wrong finite number
+/// (as `get` returned before). A field overflowing in `integrate`'s key sum is not caught here.
 const TABLE_LEN: usize = 128;
+// so the lookups' mask `& (TABLE_LEN - 1)` never changes an index
 const _: () = assert!((2 * FIELD as usize) < TABLE_LEN && TABLE_LEN.is_power_of_two());
 
 /// Per-slot one-dimensional moment tables of a measure, and the mask of slots whose odd moments

@@ -1,4 +1,5 @@
-//! Same seed, same bytes: small runs of the default scene (HCS), the thermostat, the MD and a
+//! Same seed, same bytes: small runs of the default scene (HCS), the thermostat, the MD, a scene
+//! with intruders (its file equal to the output of c73d262, before session 8's build change) and a
 //! sweep, compared value by value (floats to the bit) with the outputs in `tests/golden/`, made
 //! by the code before it was refactored. Only what legitimately varies from run to run is left
 //! out: the command line (it names the binary's path) and the timings (`performance.wall_s`,
@@ -144,6 +145,31 @@ fn golden_thermostat() {
             "4000",
             "--block-size",
             "1000",
+            "--transient",
+            "5",
+            "--collisions-per-particle",
+            "20",
+        ],
+    );
+}
+
+#[test]
+fn golden_intruders() {
+    // rough intruders of their own mass and size among the gas (the intruder's stepping, its
+    // observers and its theory, Galerkin D0/D included)
+    run_case(
+        "intruders",
+        &[
+            "--mode",
+            "hcs",
+            "--particles",
+            "10001",
+            "--intruders",
+            "1000",
+            "--intruder-mass-ratio",
+            "3",
+            "--intruder-size-ratio",
+            "0.7",
             "--transient",
             "5",
             "--collisions-per-particle",

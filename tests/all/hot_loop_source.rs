@@ -1,10 +1,12 @@
 //! The hot loops stay inlined in the `release` build, which has no LTO (Cargo.toml): their files
 //! build small arrays with `vec3::each` (or the files' own lane builders), not with
-//! `std::array::from_fn` or an array's `map`, and draw normals with `Distribution::sample`, not
-//! `RngExt::sample`. The standard ones call through adapters that a build without LTO does not
-//! inline: with `std::array::from_fn` in the stepping the default scene took 1.8 x the
-//! instructions per collision, the thermostat and the MD engine lost 22 % and 7 % (validation/
-//! README.md, "Build time"). Benchmarks show the speed; this keeps the cause from coming back.
+//! `array::from_fn` or `each_ref()/each_mut()/[0, 1, 2]` followed by `map`, and draw normals
+//! with `Distribution::sample`, not `RngExt::sample`. The standard ones call through adapters
+//! that a build without LTO left as calls: the first such build ran the default scene at 304
+//! instead of 183 ns per collision (a short run: 2.45e9 against 1.37e9 instructions;
+//! validation/README.md, "Build time"). Benchmarks show the speed; this guard catches the
+//! spellings that caused it, not every array `map` (those left run per block or at setup). Test
+//! modules are scanned too, to keep one way of writing it in these files.
 
 use std::path::Path;
 
@@ -19,6 +21,7 @@ const HOT: &[&str] = &[
     "src/model/intruder.rs",
     "src/rng/exponential.rs",
     "src/md/engine.rs",
+    "src/md/tree.rs",
 ];
 
 /// Code lines of `text` (comments dropped) that contain `pat`, with their line numbers.
@@ -40,10 +43,12 @@ fn hot_loop_files_avoid_the_adapters_that_stay_calls_without_lto() {
     for f in HOT {
         let text = std::fs::read_to_string(root.join(f)).unwrap();
         for pat in [
-            "std::array::from_fn(",
+            "array::from_fn(",
             "each_ref().map(",
             "each_mut().map(",
             "[0, 1, 2].map(",
+            ".sample(StandardNormal)",
+            ".sample::<f64, _>(StandardNormal)",
             "rng.sample(",
             "rng.sample::<",
         ] {

@@ -29,7 +29,9 @@ fn json(path: &Path) -> serde_json::Value {
 }
 
 /// Starts a run with a checkpoint, waits for the first checkpoint, sends `signal`, and returns
-/// the exit status.
+/// the exit status. The run uses one thread, so that it is still running when the signal comes
+/// on a machine of many cores too (the result does not depend on the thread count; the resumed
+/// and the uninterrupted runs use the default).
 fn interrupted_run(dir: &Path, signal: &str) -> i32 {
     interrupted_run_of(dir, signal, ARGS)
 }
@@ -38,6 +40,8 @@ fn interrupted_run_of(dir: &Path, signal: &str, args: &[&str]) -> i32 {
     let mut child = dsmc(dir)
         .args(args)
         .args([
+            "--threads",
+            "1",
             "--checkpoint",
             "ck.bin",
             "--checkpoint-every-s",
@@ -109,10 +113,14 @@ fn physics(v: &serde_json::Value) -> String {
         "intruder",
         "batches",
     ];
-    let o: serde_json::Map<String, serde_json::Value> = keep
+    let mut o: serde_json::Map<String, serde_json::Value> = keep
         .iter()
         .map(|k| (k.to_string(), v[*k].clone()))
         .collect();
+    // the thread count the interrupted run was given (the checkpoint keeps it), not physics
+    if let Some(serde_json::Value::Object(p)) = o.get_mut("params") {
+        p.remove("threads");
+    }
     serde_json::to_string(&o).unwrap()
 }
 

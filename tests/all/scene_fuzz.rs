@@ -1,6 +1,7 @@
-//! Bad input, tried in bulk (a seeded generator of random JSON): the scene parser and validator never panic on
-//! arbitrary JSON or arbitrary numbers, and every rejection names the offending field.
-//! Cases per run: 2000 + 2000 + 2000 + 1000 = 7000 (recorded in validation/README.md).
+//! Bad input, tried in bulk (a seeded generator of random JSON; proptest before session 8):
+//! the scene parser and validator never panic on arbitrary JSON or arbitrary numbers, and every
+//! rejection names the offending field. Cases per run: 2000 + 2000 + 2000 + 1000 = 7000
+//! (recorded in validation/README.md).
 
 use dsmc::scene::{Scene, SceneFile};
 use rand::{Rng as _, RngExt, SeedableRng};
@@ -38,16 +39,23 @@ const FIELDS: &[&str] = &[
     "start",
 ];
 
-/// Random JSON from a seeded generator (the same documents every run; a failure prints the
-/// document, and its case number reruns it). Its shapes: numbers of every kind (any bit
-/// pattern, integers at the `i64` and `u64` edges, the boundary values below), short strings,
-/// the scene's own words, and arrays and objects nested up to 3 deep, the objects keyed by the
-/// scene's field names or by random ones.
+/// Random JSON from a seeded generator: the same 7000 documents every run unless
+/// `DSMC_FUZZ_SEED` shifts the seeds (`DSMC_FUZZ_SEED=17 cargo test --release --test all
+/// scene_fuzz` tries others); a failure prints the case number and the document. Its shapes:
+/// numbers of every kind (any bit pattern, random and extreme `i64` and `u64`, the boundary
+/// values below), short strings, the scene's own words, and arrays and objects nested up to 3
+/// deep, the objects keyed by the scene's field names or by random ones.
 struct Gen(Xoshiro256PlusPlus);
 
 impl Gen {
     fn new(seed: u64) -> Gen {
-        Gen(Xoshiro256PlusPlus::seed_from_u64(seed))
+        let shift: u64 = std::env::var("DSMC_FUZZ_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
+        Gen(Xoshiro256PlusPlus::seed_from_u64(
+            seed.wrapping_add(shift << 8),
+        ))
     }
     fn below(&mut self, n: usize) -> usize {
         self.0.random_range(0..n)
@@ -82,8 +90,14 @@ impl Gen {
                     break json!(x);
                 }
             },
-            1 => json!(self.0.next_u64() as i64),
-            2 => json!(self.0.next_u64()),
+            1 => match self.below(4) {
+                0 => json!([i64::MIN, i64::MAX, -1i64, 0i64][self.below(4)]),
+                _ => json!(self.0.next_u64() as i64),
+            },
+            2 => match self.below(4) {
+                0 => json!([u64::MAX, 1u64 << 63, (1u64 << 53) + 1][self.below(3)]),
+                _ => json!(self.0.next_u64()),
+            },
             _ => json!(EDGES[self.below(EDGES.len())]),
         }
     }
@@ -148,24 +162,39 @@ fn cases(seed: u64, cases: usize) -> impl Iterator<Item = (usize, Value)> {
     (0..cases).map(move |k| (k, g.json(3)))
 }
 
-/// Parses and resolves; on rejection returns the error's field.
-fn check(text: &str) -> Result<(), String> {
-    SceneFile::parse(text)
-        .and_then(|f| Scene::resolve(&f, &BTreeMap::new()))
-        .map(|_| ())
-        .map_err(|e| {
+/// Parses and resolves case `k`; on rejection returns the error's field. A panic, or an error
+/// that does not say what and why, fails with the case number and the document.
+fn check(k: usize, text: &str) -> Result<(), String> {
+    let r = std::panic::catch_unwind(|| {
+        SceneFile::parse(text)
+            .and_then(|f| Scene::resolve(&f, &BTreeMap::new()))
+            .map(|_| ())
+    });
+    match r {
+        Err(_) => panic!("case {k}: the parser panicked on {text}"),
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => {
             assert!(
                 !e.field.is_empty() && !e.allowed.is_empty(),
-                "an error says what and why: {e:?}"
+                "case {k}: an error says what and why: {e:?} for {text}"
             );
-            e.field
-        })
+            Err(e.field)
+        }
+    }
+}
+
+/// The top-level scene field an error's path starts with (`thermostat` of
+/// `thermostat.temperature`, `observables` of `observables[0]`).
+fn first_segment(field: &str) -> &str {
+    let path = field.rsplit_once("scene field `").map_or(field, |(_, p)| p);
+    let end = path.find(['.', '[', '`']).unwrap_or(path.len());
+    &path[..end]
 }
 
 #[test]
 fn arbitrary_json_never_panics() {
-    for (_, v) in cases(1, 2000) {
-        let _ = check(&v.to_string());
+    for (k, v) in cases(1, 2000) {
+        let _ = check(k, &v.to_string());
     }
 }
 
@@ -174,10 +203,12 @@ fn arbitrary_objects_are_rejected_naming_a_field_they_hold() {
     let mut rejected = 0;
     for (k, v) in cases(2, 2000) {
         if let Value::Object(o) = &v
-            && let Err(field) = check(&v.to_string())
+            && let Err(field) = check(k, &v.to_string())
         {
             rejected += 1;
-            let named = o.keys().any(|k| field.contains(k.as_str()));
+            // the path starts at one of the document's own keys (not merely a field whose text
+            // contains a short random key)
+            let named = o.contains_key(first_segment(&field));
             assert!(
                 named || field.contains("scene field `.`"),
                 "case {k}: {field} names none of {:?} in {v}",
@@ -198,7 +229,7 @@ fn arbitrary_values_in_one_field_of_a_valid_scene() {
         let value = g.json(3);
         let mut scene = json!({"eps": 0.9, "beta": 0.9, "q": 0.4, "particles": 1000});
         scene[field] = value;
-        if let Err(f) = check(&scene.to_string()) {
+        if let Err(f) = check(k, &scene.to_string()) {
             rejected += 1;
             // the rejection names the field that was changed (a nested object: its path)
             assert!(f.contains(field), "case {k}: {f} vs {field} in {scene}");
@@ -273,4 +304,11 @@ fn arbitrary_floats_including_nan_and_infinities() {
         accepted > 100 && rejected > 300,
         "{accepted} accepted, {rejected} rejected"
     );
+}
+
+#[test]
+fn an_error_path_names_its_top_level_field() {
+    assert_eq!(first_segment("thermostat.temperature"), "thermostat");
+    assert_eq!(first_segment("scene field `observables[0]`"), "observables");
+    assert_eq!(first_segment("eps"), "eps");
 }
