@@ -27,7 +27,8 @@
 //! [`dsmc::Drive`]: [`dsmc::Drive::Cooling`] is the HCS step (velocities and spins rescaled to
 //! `T = 1` every step), [`dsmc::Drive::WhiteNoise`] the thermostat step (two half-kicks of
 //! Gaussian noise around the collisions). The files of `src/dsmc/` are named by role: `config`,
-//! `init`, `layout`, `exchange`, `step`, `replica`, `batch`, `block`, `intruder`. Intruders in the
+//! `init`, `layout`, `exchange`, `step`, `open` (the opening pass), `block` (the collisions),
+//! `replica`, `batch`, `intruder`. Intruders in the
 //! tracer limit ([`dsmc::IntruderConfig`]) collide with each block's gas in the same continuous
 //! time, as a [`dsmc::Spectator`] of the block's Kac process with its own random stream, so the
 //! gas is the same bits with and without them.

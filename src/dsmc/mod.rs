@@ -2,9 +2,10 @@
 //!
 //! Where each part lives: `config.rs` (what a run is given: [`DsmcConfig`], [`Drive`],
 //! [`Start`], [`Control`]), `init.rs` (the initial state), `layout.rs` (the cache blocks),
-//! `exchange.rs` (particles moving between blocks every step), `step.rs` (one block's step:
-//! opening pass, the collisions of `block.rs` — the exact Kac process of one block, the pair
-//! sampler and the majorant — and the closing pass), `replica.rs` (a replica's state and the
+//! `exchange.rs` (particles moving between blocks every step), `step.rs` (one block's step: the
+//! opening pass of `open.rs` — transform, moments, kick, majorant data — the collisions of
+//! `block.rs` — the exact Kac process of one block, the pair sampler and the majorant — and the
+//! closing pass), `replica.rs` (a replica's state and the
 //! loop over steps), `batch.rs` (the window's batches), `intruder.rs` (an intruder species in
 //! the tracer limit, colliding with each block's gas in the same continuous time).
 //!
@@ -19,6 +20,7 @@ mod exchange;
 mod init;
 mod intruder;
 mod layout;
+mod open;
 mod replica;
 mod step;
 

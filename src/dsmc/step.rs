@@ -5,10 +5,8 @@ use super::config::DsmcConfig;
 use super::exchange::{Copies, exchange_run, exchange_runs, gather};
 use super::intruder::IntruderBlock;
 use super::layout::Layout;
-use crate::dsmc::block::{
-    BlockStart, BlockView, CollisionStats, NoSpectator, collide_block_with, prepare_block,
-    prepare_runs,
-};
+use crate::dsmc::block::{BlockStart, BlockView, CollisionStats, NoSpectator, collide_block_with};
+use crate::dsmc::open::{prepare_block, prepare_runs};
 use crate::gas::Gas;
 use crate::model::vec3;
 use crate::observe::BlockMoments;
@@ -642,7 +640,7 @@ mod tests {
                     ]
                     .map(|s| s.value())
                 };
-                // the sums differ by their rounding only (block.rs, CHUNK: 1.7e-15 of the sum
+                // the sums differ by their rounding only (open.rs, CHUNK: 1.7e-15 of the sum
                 // of the terms' magnitudes, which is of order 1 to 10 per term here); a lost or
                 // doubled particle would move them by order 1
                 for (x, y) in sums(m).into_iter().zip(sums(w)) {

@@ -13,6 +13,7 @@ use std::path::Path;
 /// The files whose code runs per collision, per candidate or per event.
 const HOT: &[&str] = &[
     "src/dsmc/block.rs",
+    "src/dsmc/open.rs",
     "src/dsmc/step.rs",
     "src/dsmc/intruder.rs",
     "src/dsmc/exchange.rs",
