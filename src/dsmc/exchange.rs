@@ -43,7 +43,7 @@ pub(super) struct Copies {
 /// Fills block `b` of the new layout: chunk `j` comes from block `(b + offsets[j]) mod m` of the
 /// old one; the extra particle of a long block stays where it is. Velocities and spins only
 /// when `what.velocities` (otherwise the opening pass reads them from the old gas itself,
-/// [`prepare_runs`]).
+/// [`prepare_runs`](super::open::prepare_runs)).
 ///
 /// Memory traffic is what limits large gases here, so arrays whose content is known are not
 /// copied: `x` is 0 after a step that closed an MSD segment (and, like `p`, is cleared anyway

@@ -32,8 +32,9 @@ impl Mode {
 pub mod vec3 {
     pub type V3 = [f64; 3];
     /// `[f(0), f(1), f(2)]`: `std::array::from_fn` for the hot loop. The standard one calls its
-    /// closure through an adapter that the `release` build (no LTO) left as a call: 304 instead
-    /// of 183 ns per collision (validation/README.md, "Build time").
+    /// closure through an adapter that the `release` build (no LTO) left as a call; with it,
+    /// array `map` and `RngExt::sample` the default scene ran at 304 instead of 183 ns per
+    /// collision (validation/README.md, "Build time").
     #[inline(always)]
     pub fn each<T>(mut f: impl FnMut(usize) -> T) -> [T; 3] {
         [f(0), f(1), f(2)]

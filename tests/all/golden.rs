@@ -1,6 +1,5 @@
 //! Same seed, same bytes: small runs of the default scene (HCS), the thermostat, the MD, a scene
-//! with intruders (its file equal to the output of c73d262, before session 8's build change) and a
-//! sweep, compared value by value (floats to the bit) with the outputs in `tests/golden/`, made
+//! with intruders and a sweep, compared value by value (floats to the bit) with the outputs in `tests/golden/`, made
 //! by the code before it was refactored. Only what legitimately varies from run to run is left
 //! out: the command line (it names the binary's path) and the timings (`performance.wall_s`,
 //! `collisions_per_s`, `stage_thread_s`; a sweep's `run.wall_s` and each row's `wall_s`).
@@ -155,8 +154,9 @@ fn golden_thermostat() {
 
 #[test]
 fn golden_intruders() {
-    // rough intruders of their own mass and size among the gas (the intruder's stepping, its
-    // observers and its theory, Galerkin D0/D included)
+    // rough intruders, m0/m = 3 and sigma0/sigma = 0.7, among the gas: the intruder's stepping,
+    // its observers and its theory, Galerkin D0/D included (the file was checked equal to the
+    // output of c73d262, before session 8's build change: validation/README.md, section 8)
     run_case(
         "intruders",
         &[

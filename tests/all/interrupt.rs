@@ -30,8 +30,9 @@ fn json(path: &Path) -> serde_json::Value {
 
 /// Starts a run with a checkpoint, waits for the first checkpoint, sends `signal`, and returns
 /// the exit status. The run uses one thread, so that it is still running when the signal comes
-/// on a machine of many cores too (the result does not depend on the thread count; the resumed
-/// and the uninterrupted runs use the default).
+/// on a machine of many cores too. The checkpoint keeps the thread count, so the resumed run
+/// uses one thread as well and the uninterrupted one the default: the comparison then also shows
+/// that the result does not depend on the thread count.
 fn interrupted_run(dir: &Path, signal: &str) -> i32 {
     interrupted_run_of(dir, signal, ARGS)
 }

@@ -49,10 +49,10 @@ struct Gen(Xoshiro256PlusPlus);
 
 impl Gen {
     fn new(seed: u64) -> Gen {
-        let shift: u64 = std::env::var("DSMC_FUZZ_SEED")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0);
+        let shift: u64 = std::env::var("DSMC_FUZZ_SEED").map_or(0, |s| {
+            s.parse()
+                .unwrap_or_else(|_| panic!("DSMC_FUZZ_SEED = {s:?}: a non-negative integer"))
+        });
         Gen(Xoshiro256PlusPlus::seed_from_u64(
             seed.wrapping_add(shift << 8),
         ))
@@ -183,12 +183,16 @@ fn check(k: usize, text: &str) -> Result<(), String> {
     }
 }
 
-/// The top-level scene field an error's path starts with (`thermostat` of
-/// `thermostat.temperature`, `observables` of `observables[0]`).
-fn first_segment(field: &str) -> &str {
-    let path = field.rsplit_once("scene field `").map_or(field, |(_, p)| p);
-    let end = path.find(['.', '[', '`']).unwrap_or(path.len());
-    &path[..end]
+/// The top-level scene fields an error names: the first segment of each path in it
+/// (`thermostat` of `thermostat.temperature`, `observables` of `observables[0]`); an error about
+/// a combination names several ("scene field `batch` and scene field `dtau`").
+fn named_fields(field: &str) -> Vec<&str> {
+    let first = |path: &'_ str| -> usize { path.find(['.', '[', '`']).unwrap_or(path.len()) };
+    let paths: Vec<&str> = field.split("scene field `").skip(1).collect();
+    if paths.is_empty() {
+        return vec![&field[..first(field)]];
+    }
+    paths.into_iter().map(|p| &p[..first(p)]).collect()
 }
 
 #[test]
@@ -206,9 +210,9 @@ fn arbitrary_objects_are_rejected_naming_a_field_they_hold() {
             && let Err(field) = check(k, &v.to_string())
         {
             rejected += 1;
-            // the path starts at one of the document's own keys (not merely a field whose text
-            // contains a short random key)
-            let named = o.contains_key(first_segment(&field));
+            // a path in the error starts at one of the document's own keys (not merely an error
+            // whose text contains a short random key)
+            let named = named_fields(&field).iter().any(|f| o.contains_key(*f));
             assert!(
                 named || field.contains("scene field `.`"),
                 "case {k}: {field} names none of {:?} in {v}",
@@ -216,7 +220,7 @@ fn arbitrary_objects_are_rejected_naming_a_field_they_hold() {
             );
         }
     }
-    // the generator's objects reach the validator (seed 2: 498 of the 2000 documents)
+    // the generator's objects reach the validator (seed 2: 518 of the 2000 documents)
     assert!(rejected > 300, "only {rejected} objects rejected");
 }
 
@@ -307,8 +311,41 @@ fn arbitrary_floats_including_nan_and_infinities() {
 }
 
 #[test]
-fn an_error_path_names_its_top_level_field() {
-    assert_eq!(first_segment("thermostat.temperature"), "thermostat");
-    assert_eq!(first_segment("scene field `observables[0]`"), "observables");
-    assert_eq!(first_segment("eps"), "eps");
+fn an_error_names_its_top_level_fields() {
+    assert_eq!(
+        named_fields("scene field `thermostat.temperature`"),
+        ["thermostat"]
+    );
+    assert_eq!(
+        named_fields("scene field `observables[0]`"),
+        ["observables"]
+    );
+    assert_eq!(
+        named_fields("scene field `batch` and scene field `dtau`"),
+        ["batch", "dtau"]
+    );
+    assert_eq!(
+        named_fields("scene field `particles`, scene field `md.box_len` and scene field `sigma`"),
+        ["particles", "md", "sigma"]
+    );
+    assert_eq!(named_fields("eps"), ["eps"]);
+}
+
+/// Resolver errors about combinations, as the generator can produce them: each names the field
+/// the document holds among the fields it names (found by the review: `{"batch": -1}` is
+/// rejected naming `batch` and `dtau`).
+#[test]
+fn combination_errors_name_a_field_the_document_holds() {
+    for (k, text) in [r#"{"batch": -1}"#, r#"{"density": 1}"#, r#"{"sigma": 10}"#]
+        .into_iter()
+        .enumerate()
+    {
+        let v: Value = serde_json::from_str(text).unwrap();
+        let field = check(k, text).expect_err("rejected");
+        let o = v.as_object().unwrap();
+        assert!(
+            named_fields(&field).iter().any(|f| o.contains_key(*f)),
+            "{text}: {field}"
+        );
+    }
 }
