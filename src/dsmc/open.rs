@@ -70,9 +70,10 @@ const LANES: usize = 4;
 const _: () = assert!(LANES == 4);
 type Lanes = [f64; LANES];
 
+/// Four lanes from their index (not `std::array::from_fn`: see `vec3::each`); the closing pass
+/// of `step.rs` builds its lanes with it too.
 #[inline(always)]
-fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
-    // not `std::array::from_fn`: see `vec3::each`
+pub(super) fn lanes(f: impl Fn(usize) -> f64) -> Lanes {
     [f(0), f(1), f(2), f(3)]
 }
 

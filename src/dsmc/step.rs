@@ -6,7 +6,7 @@ use super::exchange::{Copies, exchange_run, exchange_runs, gather};
 use super::intruder::IntruderBlock;
 use super::layout::Layout;
 use crate::dsmc::block::{BlockStart, BlockView, CollisionStats, NoSpectator, collide_block_with};
-use crate::dsmc::open::{prepare_block, prepare_runs};
+use crate::dsmc::open::{lanes, prepare_block, prepare_runs};
 use crate::gas::Gas;
 use crate::model::vec3;
 use crate::observe::BlockMoments;
@@ -469,13 +469,8 @@ fn close<const SEG: bool, const PREV: bool>(view: &mut BlockView<'_>, dt: f64) -
 
 const CLOSE_LANES: usize = 4;
 type CloseLanes = [f64; CLOSE_LANES];
+// built by the opening pass's four-lane `lanes`
 const _: () = assert!(CLOSE_LANES == 4);
-
-/// Lanes from their index (not `std::array::from_fn`: see `vec3::each`).
-#[inline(always)]
-fn close_lanes(f: impl Fn(usize) -> f64) -> CloseLanes {
-    [f(0), f(1), f(2), f(3)]
-}
 
 /// `M <= CLOSE_LANES` particles from `i` for [`close`]; lanes beyond `M` hold zeros, whose terms
 /// are exact zeros, and are not stored.
@@ -492,7 +487,7 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
     (x2s, q): &mut (CloseLanes, CloseLanes),
 ) {
     let ld = |a: &[f64]| -> CloseLanes {
-        close_lanes(|l| {
+        lanes(|l| {
             if l < M {
                 unsafe { *a.get_unchecked(i + l) }
             } else {
@@ -507,9 +502,9 @@ unsafe fn close_group<const SEG: bool, const PREV: bool, const M: usize>(
     };
     let d: [CloseLanes; 3] = vec3::each(|k| {
         let (xk, vk) = (ld(x[k]), ld(v[k]));
-        close_lanes(|l| xk[l] + vk[l] * dt)
+        lanes(|l| xk[l] + vk[l] * dt)
     });
-    let d2: CloseLanes = close_lanes(|l| d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]);
+    let d2: CloseLanes = lanes(|l| d[0][l] * d[0][l] + d[1][l] * d[1][l] + d[2][l] * d[2][l]);
     for l in 0..CLOSE_LANES {
         x2s[l] += d2[l];
     }
