@@ -1,6 +1,6 @@
 //! What the accuracy study (`validation/accuracy`) certifies: systematic bounds of the DSMC's settings, and the settings that keep them below a target error.
 //!
-//! The study (`cargo run --release --example accuracy_cost`) measures, at two HCS points (the
+//! The study (`cargo run --release --features studies --example accuracy_cost`) measures, at two HCS points (the
 //! paper's `eps = 0.9, beta = 0.9` and the hard `eps = 0.3, beta = 0.9`, both `q = 0.4`) and one
 //! thermostat point, each knob's effect against a long reference run: the bound `|difference| +
 //! 2 stderr` of every studied value, in `systematic.csv`. That file is compiled in here, so the

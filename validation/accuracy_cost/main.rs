@@ -28,7 +28,7 @@ mod timing;
 
 #[derive(Parser, Debug)]
 #[command(
-    about = "Accuracy-cost study: `cargo run --release --example accuracy_cost -- [--quick] [--out DIR] [--scale S]`"
+    about = "Accuracy-cost study: `cargo run --release --features studies --example accuracy_cost -- [--quick] [--out DIR] [--scale S]`"
 )]
 struct Args {
     /// Tiny runs (under a minute): checks the pipeline, not the numbers.
@@ -55,9 +55,9 @@ fn main() -> Result<(), Box<dyn Error>> {
     std::fs::create_dir_all(&out)?;
     let given: Vec<String> = std::env::args().skip(1).collect();
     let cmd = match given.is_empty() {
-        true => "cargo run --release --example accuracy_cost".to_string(),
+        true => "cargo run --release --features studies --example accuracy_cost".to_string(),
         false => format!(
-            "cargo run --release --example accuracy_cost -- {}",
+            "cargo run --release --features studies --example accuracy_cost -- {}",
             given.join(" ")
         ),
     };
