@@ -608,8 +608,14 @@ const DIST_EVERY_TAU: f64 = 10.0;
 
 /// Bins the reduced velocities and spins of the gas as it stands between two steps.
 fn sample_distributions(hist: &mut Histograms, g: &Gas, spin: bool) {
-    let (v, s) = (&g.v, &g.s);
     let n = g.len();
+    // slices of length n: the closures' indices (i < n) then need no bounds checks
+    let v = [&g.v[0][..n], &g.v[1][..n], &g.v[2][..n]];
+    let s = if spin {
+        [&g.s[0][..n], &g.s[1][..n], &g.s[2][..n]]
+    } else {
+        [&[][..], &[][..], &[][..]]
+    };
     if spin {
         hist.add(
             n,

@@ -109,40 +109,58 @@ impl Histograms {
             return;
         }
         let cb = C_BINS as f64 / C_MAX;
-        let tb = TAIL_LOG_BINS as f64 / (TAIL_MAX / TAIL_MIN).log2();
-        let tail = tail_edges();
+        let guess = tail_guesses();
+        let tail: [f64; TAIL_BINS + 1] = tail_edges().try_into().expect("TAIL_BINS + 1 edges");
         let cosb = COS_BINS as f64 / 2.0;
+        // Counted into fixed-size local arrays (their indices need no bounds checks, the Vecs'
+        // did) in two interleaved copies, even and odd particles, so that the increments of
+        // the popular bins do not wait on each other through memory; the copies are summed
+        // into the histograms at the end. The bins are computed as before: the same counts.
+        let mut hc = [[0u64; C_BINS]; 2];
+        let mut ht = [[0u64; TAIL_BINS]; 2];
+        let mut hw = [[0u64; C_BINS]; 2];
+        let mut hcos = [[0u64; COS_BINS]; 2];
         for i in 0..n {
+            let h = i & 1;
             let x = v(i);
             let d = [x[0] - vbar[0], x[1] - vbar[1], x[2] - vbar[2]];
             let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             let c2 = dd * kc;
             let c = c2.sqrt();
-            let j = (c * cb) as usize;
-            if j < C_BINS {
-                self.c[j] += 1.0;
+            if let Some(j) = lin_bin::<C_BINS>(c * cb) {
+                hc[h][j] += 1;
             }
             let j = if c2 < TAIL_MIN {
                 0
             } else {
-                tail_bin(c2, tb, &tail)
+                tail_bin(c2, guess, &tail)
             };
             if j < TAIL_BINS {
-                self.tail[j] += 1.0;
+                ht[h][j] += 1;
             }
             if spin {
                 let y = s(i);
                 let ss = y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
-                let j = ((ss * kw).sqrt() * cb) as usize;
-                if j < C_BINS {
-                    self.w[j] += 1.0;
+                if let Some(j) = lin_bin::<C_BINS>((ss * kw).sqrt() * cb) {
+                    hw[h][j] += 1;
                 }
                 let den = (dd * ss).sqrt();
                 if den > 0.0 {
                     let x = (d[0] * y[0] + d[1] * y[1] + d[2] * y[2]) / den;
-                    let j = (((x + 1.0) * cosb) as usize).min(COS_BINS - 1);
-                    self.cos[j] += 1.0;
+                    let j = lin_bin::<COS_BINS>((x + 1.0) * cosb).unwrap_or(COS_BINS - 1);
+                    hcos[h][j] += 1;
                 }
+            }
+        }
+        for (dst, src) in [
+            (&mut self.c[..], [&hc[0][..], &hc[1][..]]),
+            (&mut self.tail[..], [&ht[0][..], &ht[1][..]]),
+            (&mut self.w[..], [&hw[0][..], &hw[1][..]]),
+            (&mut self.cos[..], [&hcos[0][..], &hcos[1][..]]),
+        ] {
+            // (the spin histograms are empty without spin: nothing to add)
+            for (j, x) in dst.iter_mut().enumerate() {
+                *x += (src[0][j] + src[1][j]) as f64;
             }
         }
         self.particles += nf;
@@ -150,24 +168,48 @@ impl Histograms {
     }
 }
 
-/// `log2 x` to about 0.01 for a finite `x > 0` (exponent bits and a quadratic in the mantissa):
-/// only the first guess of [`tail_bin`], which the edges then correct, so the bins are exact.
+/// `floor(y)` as a bin of `0..N` for `0 <= y < N`, `None` for `y >= N` (and `+inf`), bin 0 for
+/// a negative `y` or NaN: what `(y as usize)` then `< N` gave, without the saturating
+/// conversion's extra instructions.
 #[inline(always)]
-fn rough_log2(x: f64) -> f64 {
-    let b = x.to_bits();
-    let e = ((b >> 52) & 0x7ff) as f64 - 1023.0;
-    let m = f64::from_bits((b & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000) - 1.0;
-    e + m * (1.3465 - 0.3465 * m)
+fn lin_bin<const N: usize>(y: f64) -> Option<usize> {
+    let y = y.max(0.0);
+    // SAFETY: 0 <= y < N <= usize::MAX, so its truncation is representable
+    (y < N as f64).then(|| unsafe { y.to_int_unchecked::<usize>() })
 }
 
-/// The `c^2` bin of `c2 >= TAIL_MIN` (`TAIL_BINS` when beyond the last edge): a guess from
-/// [`rough_log2`], moved to the bin whose edges enclose `c2` (no logarithm per particle).
+/// Cells of `c^2` by the top bits of its representation (exponent and 6 bits of mantissa,
+/// each cell 2^(1/64) = 1.011 times its start, far finer than the bins' 1.31) from `TAIL_MIN`
+/// up to `TAIL_MAX`.
+const GUESS_SHIFT: u32 = 46;
+const GUESS_CELLS: usize =
+    ((TAIL_MAX.to_bits() >> GUESS_SHIFT) - (TAIL_MIN.to_bits() >> GUESS_SHIFT)) as usize + 1;
+
+/// For each cell, the tail bin (1..TAIL_BINS) of its lowest value: the first guess of
+/// [`tail_bin`], which then moves at most one bin up.
+fn tail_guesses() -> &'static [u8; GUESS_CELLS] {
+    static GUESSES: std::sync::OnceLock<[u8; GUESS_CELLS]> = std::sync::OnceLock::new();
+    GUESSES.get_or_init(|| {
+        let edges = tail_edges();
+        let base = TAIL_MIN.to_bits() >> GUESS_SHIFT;
+        std::array::from_fn(|k| {
+            let lo = f64::from_bits((base + k as u64) << GUESS_SHIFT).max(TAIL_MIN);
+            let j = (1..TAIL_BINS).rev().find(|&j| edges[j] <= lo).unwrap_or(1);
+            j as u8
+        })
+    })
+}
+
+/// The `c^2` bin of `c2 >= TAIL_MIN` (`TAIL_BINS` when beyond the last edge): a guess from the
+/// cell of `c2`'s leading bits ([`tail_guesses`]), moved to the bin whose edges enclose `c2`
+/// (no logarithm per particle).
 #[inline(always)]
-fn tail_bin(c2: f64, per_log2: f64, edges: &[f64]) -> usize {
+fn tail_bin(c2: f64, guess: &[u8; GUESS_CELLS], edges: &[f64; TAIL_BINS + 1]) -> usize {
     if c2 >= TAIL_MAX || !c2.is_finite() {
         return TAIL_BINS;
     }
-    let mut j = (1 + (rough_log2(c2 / TAIL_MIN) * per_log2) as usize).clamp(1, TAIL_BINS - 1);
+    let cell = ((c2.to_bits() >> GUESS_SHIFT) - (TAIL_MIN.to_bits() >> GUESS_SHIFT)) as usize;
+    let mut j = guess[cell.min(GUESS_CELLS - 1)] as usize;
     while j > 1 && c2 < edges[j] {
         j -= 1;
     }
@@ -313,8 +355,8 @@ mod tests {
     /// The tail bins found without logarithms are those of the edges, at and between them.
     #[test]
     fn tail_bins_match_the_edges() {
-        let e = tail_edges();
-        let tb = TAIL_LOG_BINS as f64 / (TAIL_MAX / TAIL_MIN).log2();
+        let e: [f64; TAIL_BINS + 1] = tail_edges().try_into().unwrap();
+        let tb = tail_guesses();
         for j in 1..TAIL_BINS {
             for x in [
                 e[j],
@@ -329,6 +371,56 @@ mod tests {
         }
         assert_eq!(tail_bin(TAIL_MAX, tb, &e), TAIL_BINS);
         assert_eq!(tail_bin(1e300, tb, &e), TAIL_BINS);
+    }
+
+    /// The cell guess and its correction give the bin of the edges for every `c^2`: 200000
+    /// log-uniform values over the binned range and beyond, and each edge one ulp either side,
+    /// against a plain search of the edges (the rule of the `rough_log2` guess it replaced).
+    #[test]
+    fn tail_bins_equal_a_search_of_the_edges() {
+        use rand::{RngExt, SeedableRng};
+        let e: [f64; TAIL_BINS + 1] = tail_edges().try_into().unwrap();
+        let g = tail_guesses();
+        let search = |x: f64| -> usize {
+            if x >= TAIL_MAX || !x.is_finite() {
+                return TAIL_BINS;
+            }
+            (1..TAIL_BINS).rev().find(|&j| e[j] <= x).unwrap_or(1)
+        };
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let (lo, hi) = (TAIL_MIN.ln(), (1.1 * TAIL_MAX).ln());
+        let ulp = |x: f64, d: i64| f64::from_bits((x.to_bits() as i64 + d) as u64);
+        let edge_values = e[1..].iter().flat_map(|&x| [ulp(x, -1), x, ulp(x, 1)]);
+        let random = (0..200_000).map(|_| (lo + (hi - lo) * rng.random::<f64>()).exp());
+        for x in edge_values.chain(random).filter(|&x| x >= TAIL_MIN) {
+            assert_eq!(tail_bin(x, g, &e), search(x), "c2 = {x:e}");
+        }
+    }
+
+    /// `lin_bin` is `(y as usize)` kept when below `N`, for every kind of `y`.
+    #[test]
+    fn linear_bins_are_the_saturating_conversions() {
+        let old = |y: f64| Some(y as usize).filter(|&j| j < 40);
+        let ys = [
+            f64::NAN,
+            f64::NEG_INFINITY,
+            -3.5,
+            -1e-300,
+            -0.0,
+            0.0,
+            0.999999,
+            1.0,
+            17.3,
+            39.0,
+            39.999999999,
+            40.0,
+            40.5,
+            1e300,
+            f64::INFINITY,
+        ];
+        for y in ys {
+            assert_eq!(lin_bin::<40>(y), old(y), "y = {y}");
+        }
     }
 
     /// The histograms of a large Maxwellian sample (normal velocities and spins) sit on the
