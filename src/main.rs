@@ -553,7 +553,9 @@ fn run_main(a: &RunArgs, argv: &[String]) -> u8 {
             let eff = scene.effects();
             let cfg = dsmc::run::dsmc_config(&scene, None);
             reps.iter().any(|r| {
-                !r.matches(scene.particles, eff.rotation, eff.tracers) || !r.matches_intruders(&cfg)
+                !r.matches(scene.particles, eff.rotation, eff.tracers)
+                    || !r.matches_intruders(&cfg)
+                    || !r.matches_histograms(&cfg)
             })
         })
     {

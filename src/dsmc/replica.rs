@@ -154,6 +154,22 @@ impl Replica {
         }
     }
 
+    /// Whether this state's histograms have the bins that `cfg` fills (none without
+    /// distributions): the binning adds its counts bin by bin, so a checkpoint of other bins is
+    /// refused before the run, not met by the binning's assertion.
+    pub fn matches_histograms(&self, cfg: &DsmcConfig) -> bool {
+        let want = if cfg.distributions {
+            Histograms::new(cfg.spin)
+        } else {
+            Histograms::default()
+        };
+        let h = &self.hist;
+        h.c.len() == want.c.len()
+            && h.w.len() == want.w.len()
+            && h.cos.len() == want.cos.len()
+            && h.tail.len() == want.tail.len()
+    }
+
     /// Collisions performed so far.
     pub fn collisions(&self) -> u64 {
         self.counters.collisions

@@ -88,6 +88,19 @@ impl Histograms {
             return;
         }
         let spin = !self.w.is_empty();
+        // (a restored checkpoint's histograms must have the bins of this build: the counts
+        // below are added bin by bin)
+        assert!(
+            self.c.len() == C_BINS
+                && self.tail.len() == TAIL_BINS
+                && self.w.len() == if spin { C_BINS } else { 0 }
+                && self.cos.len() == if spin { COS_BINS } else { 0 },
+            "histograms of {}, {}, {}, {} bins",
+            self.c.len(),
+            self.w.len(),
+            self.cos.len(),
+            self.tail.len()
+        );
         let nf = n as f64;
         let (mut vbar, mut v2, mut s2) = ([0.0; 3], 0.0, 0.0);
         for i in 0..n {
@@ -178,8 +191,8 @@ fn lin_bin<const N: usize>(y: f64) -> Option<usize> {
     (y < N as f64).then(|| unsafe { y.to_int_unchecked::<usize>() })
 }
 
-/// Cells of `c^2` by the top bits of its representation (exponent and 6 bits of mantissa,
-/// each cell 2^(1/64) = 1.011 times its start, far finer than the bins' 1.31) from `TAIL_MIN`
+/// Cells of `c^2` by the top bits of its representation (exponent and 6 bits of mantissa:
+/// each cell ends 1.008–1.016 times its start, far finer than the bins' 1.31) from `TAIL_MIN`
 /// up to `TAIL_MAX`.
 const GUESS_SHIFT: u32 = 46;
 const GUESS_CELLS: usize =
@@ -208,6 +221,7 @@ fn tail_bin(c2: f64, guess: &[u8; GUESS_CELLS], edges: &[f64; TAIL_BINS + 1]) ->
     if c2 >= TAIL_MAX || !c2.is_finite() {
         return TAIL_BINS;
     }
+    debug_assert!(c2 >= TAIL_MIN, "tail_bin of c2 = {c2} below TAIL_MIN");
     let cell = ((c2.to_bits() >> GUESS_SHIFT) - (TAIL_MIN.to_bits() >> GUESS_SHIFT)) as usize;
     let mut j = guess[cell.min(GUESS_CELLS - 1)] as usize;
     while j > 1 && c2 < edges[j] {
@@ -397,9 +411,51 @@ mod tests {
         }
     }
 
-    /// `lin_bin` is `(y as usize)` kept when below `N`, for every kind of `y`.
+    /// Each cell's guess is its bin or the one below, at both ends of the cell (what makes
+    /// the correction one step at most: the speed, not the result, depends on it).
+    #[test]
+    fn tail_guesses_are_at_most_one_bin_low() {
+        let e: [f64; TAIL_BINS + 1] = tail_edges().try_into().unwrap();
+        let g = tail_guesses();
+        let base = TAIL_MIN.to_bits() >> GUESS_SHIFT;
+        for (k, &guess) in g.iter().enumerate() {
+            let first = f64::from_bits((base + k as u64) << GUESS_SHIFT).max(TAIL_MIN);
+            let last = f64::from_bits(((base + k as u64 + 1) << GUESS_SHIFT) - 1);
+            for x in [first, last] {
+                if x < TAIL_MAX {
+                    let d = tail_bin(x, g, &e) as i64 - guess as i64;
+                    assert!(
+                        d == 0 || d == 1,
+                        "cell {k}, c2 = {x:e}: guess {guess}, off by {d}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// `lin_bin` is `(y as usize)` kept when below `N`, for every kind of `y`, and the cos
+    /// bins' `unwrap_or(COS_BINS - 1)` is the old `.min(COS_BINS - 1)`.
     #[test]
     fn linear_bins_are_the_saturating_conversions() {
+        let below = |x: f64| f64::from_bits(x.to_bits() - 1);
+        let wide = [
+            f64::MIN_POSITIVE / 4.0,
+            -f64::MIN_POSITIVE / 4.0,
+            below(50.0),
+            below(40.0),
+            f64::MAX,
+            -f64::MAX,
+        ];
+        for y in wide {
+            let old50 = Some(y as usize).filter(|&j| j < 50);
+            assert_eq!(lin_bin::<50>(y), old50, "y = {y:e}");
+            let old_cos = (y as usize).min(COS_BINS - 1);
+            assert_eq!(
+                lin_bin::<COS_BINS>(y).unwrap_or(COS_BINS - 1),
+                old_cos,
+                "y = {y:e}"
+            );
+        }
         let old = |y: f64| Some(y as usize).filter(|&j| j < 40);
         let ys = [
             f64::NAN,
