@@ -158,16 +158,10 @@ impl Replica {
     /// distributions): the binning adds its counts bin by bin, so a checkpoint of other bins is
     /// refused before the run, not met by the binning's assertion.
     pub fn matches_histograms(&self, cfg: &DsmcConfig) -> bool {
-        let want = if cfg.distributions {
-            Histograms::new(cfg.spin)
-        } else {
-            Histograms::default()
-        };
-        let h = &self.hist;
-        h.c.len() == want.c.len()
-            && h.w.len() == want.w.len()
-            && h.cos.len() == want.cos.len()
-            && h.tail.len() == want.tail.len()
+        match cfg.distributions {
+            true => self.hist.has_bins(cfg.spin),
+            false => self.hist == Histograms::default(),
+        }
     }
 
     /// Collisions performed so far.

@@ -81,6 +81,15 @@ impl Histograms {
         self.snapshots == 0
     }
 
+    /// Whether these are histograms of this build's bins (`w`, `cos` only with `spin`).
+    pub fn has_bins(&self, spin: bool) -> bool {
+        let with = |n: usize| if spin { n } else { 0 };
+        self.c.len() == C_BINS
+            && self.tail.len() == TAIL_BINS
+            && self.w.len() == with(C_BINS)
+            && self.cos.len() == with(COS_BINS)
+    }
+
     /// Bins particles `0..n` (velocity `v(i)`, spin `s(i)` in velocity units, `s` only with spin
     /// histograms), reduced by their own centred `T` and their `R` (two passes).
     pub fn add(&mut self, n: usize, v: impl Fn(usize) -> [f64; 3], s: impl Fn(usize) -> [f64; 3]) {
@@ -88,13 +97,10 @@ impl Histograms {
             return;
         }
         let spin = !self.w.is_empty();
-        // (a restored checkpoint's histograms must have the bins of this build: the counts
-        // below are added bin by bin)
+        // the counts below are added bin by bin (a checkpoint of other bins is refused at
+        // `--resume`: `Replica::matches_histograms`)
         assert!(
-            self.c.len() == C_BINS
-                && self.tail.len() == TAIL_BINS
-                && self.w.len() == if spin { C_BINS } else { 0 }
-                && self.cos.len() == if spin { COS_BINS } else { 0 },
+            self.has_bins(spin),
             "histograms of {}, {}, {}, {} bins",
             self.c.len(),
             self.w.len(),
