@@ -4,9 +4,9 @@
 //! observers of issue 17 (the VACF's origins carried with the particles, the histograms)
 //! against the same tracked run without them: `cargo bench --bench effects -- observers` runs
 //! only those.
-//! Intruders (issue 15): the same tracked run with as many intruders (`m0/m = 2`) as gas
-//! particles, and the cost of one intruder collision against one gas collision from the two
-//! times: `cargo bench --bench effects -- intruders` runs only that.
+//! Intruders (issue 15): the same tracked run with as many intruders (`m0/m = 2`, and
+//! `1e-3`) as gas particles, and with a tenth as many, and the cost of one intruder collision
+//! against one gas collision from the two times: `cargo bench --bench effects -- intruders` runs only that.
 //! Run: `cargo bench --bench effects`.
 
 use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
@@ -65,7 +65,7 @@ fn best_with_dist(c: &DsmcConfig, reps: usize) -> (f64, u64, f64) {
     (t, coll, share)
 }
 
-fn with_intruders(mass_ratio: f64) -> DsmcConfig {
+fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
     let c = cfg(0.9, true, true);
     let gas = c.material;
     let material =
@@ -73,7 +73,7 @@ fn with_intruders(mass_ratio: f64) -> DsmcConfig {
     DsmcConfig {
         intruder: Some(dsmc::dsmc::IntruderConfig {
             material,
-            count: c.particles,
+            count,
             spin: true,
             kick_factor: 1.0,
             start_t0_over_t: 1.0,
@@ -87,8 +87,12 @@ fn with_intruders(mass_ratio: f64) -> DsmcConfig {
 /// time of the run with them (same gas, same collisions: the gas is the same bits).
 fn intruder_cost(reps: usize) {
     let gas = cfg(0.9, true, true);
-    for m0 in [2.0, 1e-3] {
-        let with = with_intruders(m0);
+    for (m0, count) in [
+        (2.0, gas.particles),
+        (1e-3, gas.particles),
+        (2.0, gas.particles / 10),
+    ] {
+        let with = with_intruders(m0, count);
         let (ta, ca) = best(&gas, reps);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
@@ -104,9 +108,8 @@ fn intruder_cost(reps: usize) {
         let per_gas = ta / ca as f64;
         let per_intruder = (tb - ta) / ci as f64;
         println!(
-            "intruders m0/m = {m0:<6} gas alone {ta:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with {} intruders {tb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost {:.2}",
+            "intruders m0/m = {m0:<6} N0 = {count:<6} gas alone {ta:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with the intruders {tb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost {:.2}",
             1e9 * per_gas,
-            with.particles,
             1e9 * per_intruder,
             per_intruder / per_gas
         );
@@ -116,7 +119,7 @@ fn intruder_cost(reps: usize) {
 fn main() {
     if std::env::args().any(|a| a == "intruders") {
         println!(
-            "intruder benchmark: N = N0 = 200000, 40 collisions per particle, 1 thread, best of 3"
+            "intruder benchmark: N = 200000, N0 = N and N/10, 40 collisions per particle, 1 thread, best of 3"
         );
         intruder_cost(3);
         return;

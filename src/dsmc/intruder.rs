@@ -52,6 +52,10 @@ pub struct IntruderBlock<'a> {
     /// Rate of the pending candidate's draw, and its time (`NAN`: none drawn yet).
     rate: f64,
     t_next: f64,
+    /// The gas's `vmax2` of the last interval that ran the candidate loop (`NAN`: none since
+    /// the opening pass): with the same bound the rate is the same, so an interval that ends
+    /// before the pending candidate has nothing to do.
+    seen_vmax2: f64,
     pub candidates: u64,
     pub collisions: u64,
     pub violations: u64,
@@ -68,6 +72,7 @@ impl<'a> IntruderBlock<'a> {
             vmax0: 0.0,
             rate: 0.0,
             t_next: f64::NAN,
+            seen_vmax2: f64::NAN,
             candidates: 0,
             collisions: 0,
             violations: 0,
@@ -141,6 +146,7 @@ impl<'a> IntruderBlock<'a> {
         self.vmax0 = vmax2.sqrt();
         self.rate = 0.0;
         self.t_next = f64::NAN;
+        self.seen_vmax2 = f64::NAN;
         m
     }
 
@@ -180,6 +186,12 @@ impl Spectator for IntruderBlock<'_> {
         g: usize,
         vmax2: f64,
     ) {
+        // Nothing due and nothing changed: the loop below would run no candidate and write
+        // back what it read (with few intruders most intervals are such; their set-up was the
+        // larger part of an intruder collision's cost).
+        if vmax2 == self.seen_vmax2 && self.t_next >= t_to {
+            return;
+        }
         let n0 = self.len();
         if n0 == 0 || g == 0 {
             return;
@@ -304,6 +316,7 @@ impl Spectator for IntruderBlock<'_> {
         self.t_next = t_next;
         self.vmax0 = vmax0;
         self.rate = rate;
+        self.seen_vmax2 = vmax2;
         self.rng = rng;
         self.candidates += cand;
         self.collisions += coll;
