@@ -6,7 +6,8 @@
 //! only those.
 //! Intruders (issue 15): the same tracked run with as many intruders (`m0/m = 2`, and
 //! `1e-3`) as gas particles, and with a tenth as many, and the cost of one intruder collision
-//! against one gas collision from the two times: `cargo bench --bench effects -- intruders` runs only that.
+//! against one gas collision from the two times: `cargo bench --bench effects -- intruders`
+//! runs only that.
 //! Run: `cargo bench --bench effects`.
 
 use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
