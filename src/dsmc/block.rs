@@ -197,24 +197,22 @@ pub fn collide_block<const SPIN: bool, const TRACK: bool>(
 /// intruders of `super::intruder`, whose collision partners are the block's gas particles at
 /// the instant of each collision. The gas's state is constant between two of its collisions,
 /// so the block calls [`Spectator::advance`] once per gas collision, for the interval that
-/// ends there, and once for the rest of the step.
+/// ends there, and once for the rest of the step; it tells the spectator the bound of the
+/// gas's speeds ([`Spectator::bound`]) before the first interval and whenever a collision
+/// raises it, so that an interval with nothing due costs one comparison.
 pub trait Spectator {
-    /// Advances over `[t_from, t_to)`, during which the block's gas is constant: `g` particles
-    /// whose velocities (spins, when carried) are read through `v` (`s`), `vmax2` bounding
-    /// every `|v|^2`.
+    /// From time `t` on, `vmax2` bounds every `|v|^2` of the block's gas (`t` is the start of
+    /// the next interval; the bound only rises within a step).
+    fn bound(&mut self, t: f64, vmax2: f64);
+
+    /// Advances to `t_to` from the end of the previous interval (the step's start for the
+    /// first), during which the block's gas is constant: `g >= 1` particles whose velocities
+    /// (spins, when carried) are read through `v` (`s`).
     ///
     /// # Safety
     /// `v` (and `s`, when the spectator reads spins) must be valid for reads of `g` elements and
     /// not written during the call.
-    unsafe fn advance(
-        &mut self,
-        t_from: f64,
-        t_to: f64,
-        v: [*const f64; 3],
-        s: [*const f64; 3],
-        g: usize,
-        vmax2: f64,
-    );
+    unsafe fn advance(&mut self, t_to: f64, v: [*const f64; 3], s: [*const f64; 3], g: usize);
 }
 
 /// No spectator: the gas alone (compiled to nothing).
@@ -222,16 +220,10 @@ pub struct NoSpectator;
 
 impl Spectator for NoSpectator {
     #[inline(always)]
-    unsafe fn advance(
-        &mut self,
-        _: f64,
-        _: f64,
-        _: [*const f64; 3],
-        _: [*const f64; 3],
-        _: usize,
-        _: f64,
-    ) {
-    }
+    fn bound(&mut self, _: f64, _: f64) {}
+
+    #[inline(always)]
+    unsafe fn advance(&mut self, _: f64, _: [*const f64; 3], _: [*const f64; 3], _: usize) {}
 }
 
 /// [`collide_block`], with (`VACF`) the velocity-autocorrelation origins `u` carried along:
@@ -261,8 +253,11 @@ pub fn collide_block_with<const SPIN: bool, const TRACK: bool, const VACF: bool,
         st.s2_at.resize(checkpoints + 1, start.s2);
         let v = vec3::each(|k| b.v[k].as_ptr());
         let s = vec3::each(|k| b.s[k].as_ptr());
-        // SAFETY: the block's own slices, not written during the call
-        unsafe { spectator.advance(0.0, dt, v, s, g, start.vmax2) };
+        if g == 1 {
+            spectator.bound(0.0, start.vmax2);
+            // SAFETY: the block's own slices, not written during the call
+            unsafe { spectator.advance(dt, v, s, g) };
+        }
         return st;
     }
     // SAFETY (of every access through these pointers in `run`): they come from distinct `&mut`
@@ -368,6 +363,7 @@ unsafe fn run<
     if rate == f64::INFINITY {
         return s2;
     }
+    spectator.bound(0.0, vmax2);
     let h = dt / checkpoints as f64;
     // the next checkpoint, and its time (infinite once all are recorded)
     let ck_time = |n: usize| {
@@ -389,8 +385,6 @@ unsafe fn run<
     // of rejections advance the clock every CLOCK_CHUNK candidates (Gamma sums add up).
     let mut k = 0u32;
     let (mut cands, mut colls, mut viols) = (0u64, 0u64, 0u64);
-    // the time of the gas's last change (the spectator's interval starts there)
-    let mut t_last = 0.0;
     let (vr, sr) = (
         vec3::each(|k| v[k] as *const f64),
         vec3::each(|k| s[k] as *const f64),
@@ -427,8 +421,7 @@ unsafe fn run<
             break;
         }
         // SAFETY: the block's arrays (the caller's contract), not written during the call
-        unsafe { spectator.advance(t_last, t, vr, sr, g, vmax2) };
-        t_last = t;
+        unsafe { spectator.advance(t, vr, sr, g) };
         // a candidate beyond the majorant would be accepted whatever U: count it (never seen)
         viols += (gg > gmax2) as u64;
         while t_ck <= t {
@@ -491,11 +484,12 @@ unsafe fn run<
             if rate == f64::INFINITY {
                 break;
             }
+            spectator.bound(t, vmax2);
         }
     }
     if rate < f64::INFINITY {
         // SAFETY: as above
-        unsafe { spectator.advance(t_last, dt, vr, sr, g, vmax2) };
+        unsafe { spectator.advance(dt, vr, sr, g) };
     }
     st.candidates += cands;
     st.collisions += colls;

@@ -18,6 +18,7 @@
 //! each other. Displacements are held as `x - v t` within a step, as for the gas (`block.rs`).
 
 use super::block::{ACC_BITS, BlockView, Spectator, below};
+use super::open::prepare_block;
 use crate::model::{IntruderMaterial, sample_contact_direction, vec3};
 use crate::observe::BlockMoments;
 use crate::rng::{Rng, unit_f64};
@@ -49,13 +50,14 @@ pub struct IntruderBlock<'a> {
     track: bool,
     /// `max |v0|` of the block's intruders (raised at once by a faster one).
     vmax0: f64,
-    /// Rate of the pending candidate's draw, and its time (`NAN`: none drawn yet).
+    /// `max |v|` of the block's gas ([`Spectator::bound`]).
+    vg: f64,
+    /// The majorant `gmax01 = vmax0 + vg` and the candidate rate it gives.
+    gmax: f64,
     rate: f64,
+    /// The pending candidate's time (`NAN`: none, while no candidate can happen: before the
+    /// first bound, or with a rate that is zero or not finite).
     t_next: f64,
-    /// The gas's `vmax2` of the last interval that ran the candidate loop (`NAN`: none since
-    /// the opening pass): with the same bound the rate is the same, so an interval that ends
-    /// before the pending candidate has nothing to do.
-    seen_vmax2: f64,
     pub candidates: u64,
     pub collisions: u64,
     pub violations: u64,
@@ -70,9 +72,10 @@ impl<'a> IntruderBlock<'a> {
             spin: cfg.spin,
             track,
             vmax0: 0.0,
+            vg: 0.0,
+            gmax: 0.0,
             rate: 0.0,
             t_next: f64::NAN,
-            seen_vmax2: f64::NAN,
             candidates: 0,
             collisions: 0,
             violations: 0,
@@ -86,58 +89,20 @@ impl<'a> IntruderBlock<'a> {
     /// The opening pass: `v0 <- lambda (v0 - shift)`, `s0 <- lambda s0` (the gas's transform:
     /// the intruders are rescaled and re-framed with the gas), their moments (after the
     /// transform and before the kick), and the half-kick of standard deviation `kick_sd` per
-    /// component. Sets the majorant's `max |v0|`.
+    /// component. Sets the majorant's `max |v0|`. The transform and the moments are the gas's
+    /// own opening pass (`open::prepare_block`: four lanes, compensated sums), which took about
+    /// a third of the instructions of a plain per-intruder loop.
     pub fn open(&mut self, lambda: f64, shift: [f64; 3], kick_sd: f64) -> BlockMoments {
-        let n = self.len();
-        // plain sums over one block's intruders (a few thousand terms: rounding of 1e-13
-        // relative at most), compensated only where the blocks are combined
-        let mut acc = [0.0f64; 10];
-        let [va, vb, vc] = &mut self.view.v;
-        let v = [&mut va[..n], &mut vb[..n], &mut vc[..n]];
-        let spin = self.spin;
-        let [sa, sb, sc] = &mut self.view.s;
-        let s = if spin {
-            [&mut sa[..n], &mut sb[..n], &mut sc[..n]]
+        let p = if self.spin {
+            prepare_block::<true>(&mut self.view, lambda, shift, None)
         } else {
-            [&mut sa[..0], &mut sb[..0], &mut sc[..0]]
+            prepare_block::<false>(&mut self.view, lambda, shift, None)
         };
-        let mut vmax2 = 0.0f64;
-        for i in 0..n {
-            let vi: [f64; 3] = vec3::each(|k| lambda * (v[k][i] - shift[k]));
-            let v2 = vi[0] * vi[0] + vi[1] * vi[1] + vi[2] * vi[2];
-            for k in 0..3 {
-                v[k][i] = vi[k];
-                acc[k] += vi[k];
-            }
-            acc[3] += v2;
-            acc[4] += v2 * v2;
-            vmax2 = vmax2.max(v2);
-            if spin {
-                let si: [f64; 3] = vec3::each(|k| lambda * s[k][i]);
-                for k in 0..3 {
-                    s[k][i] = si[k];
-                }
-                let s2 = si[0] * si[0] + si[1] * si[1] + si[2] * si[2];
-                let vs = vi[0] * si[0] + vi[1] * si[1] + vi[2] * si[2];
-                acc[5] += s2;
-                acc[6] += s2 * s2;
-                acc[7] += v2 * s2;
-                acc[8] += vs * vs;
-            }
-        }
-        let e = crate::observe::Sum::exact;
-        let m = BlockMoments {
-            n: n as f64,
-            v: [e(acc[0]), e(acc[1]), e(acc[2])],
-            v2: e(acc[3]),
-            v4: e(acc[4]),
-            s2: e(acc[5]),
-            s4: e(acc[6]),
-            v2s2: e(acc[7]),
-            vs2: e(acc[8]),
-        };
+        let mut vmax2 = p.start.vmax2;
         if kick_sd > 0.0 {
+            // the intruders' own kick (component by component), after the moments
             self.kick(kick_sd);
+            let n = self.len();
             let v = &self.view.v;
             vmax2 = (0..n)
                 .map(|i| v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i])
@@ -146,8 +111,7 @@ impl<'a> IntruderBlock<'a> {
         self.vmax0 = vmax2.sqrt();
         self.rate = 0.0;
         self.t_next = f64::NAN;
-        self.seen_vmax2 = f64::NAN;
-        m
+        p.moments
     }
 
     /// A kick of standard deviation `sd` per component on every intruder velocity.
@@ -176,39 +140,43 @@ impl<'a> IntruderBlock<'a> {
 }
 
 impl Spectator for IntruderBlock<'_> {
+    /// The gas's new bound from `t` on: the majorant and the rate follow, and a pending
+    /// candidate keeps its residual waiting time beyond `t`, rescaled by the ratio of the rates
+    /// (the first bound of a step draws the first candidate).
     #[inline(always)]
-    unsafe fn advance(
-        &mut self,
-        t_from: f64,
-        t_to: f64,
-        v: [*const f64; 3],
-        s: [*const f64; 3],
-        g: usize,
-        vmax2: f64,
-    ) {
-        // Nothing due and nothing changed: the loop below would run no candidate and write
-        // back what it read (with few intruders most intervals are such; their set-up was the
-        // larger part of an intruder collision's cost).
-        if vmax2 == self.seen_vmax2 && self.t_next >= t_to {
-            return;
-        }
+    fn bound(&mut self, t: f64, vmax2: f64) {
         let n0 = self.len();
-        if n0 == 0 || g == 0 {
-            return;
-        }
-        let mut gmax = self.vmax0 + vmax2.sqrt();
-        let mut rate = self.rate_for(gmax);
-        if !(rate.is_finite() && rate > 0.0) {
-            // a non-finite state (the step's guard reports it) or a gas and intruders all at
-            // rest: no collision can happen in this interval
+        self.vg = vmax2.sqrt();
+        let gmax = self.vmax0 + self.vg;
+        let rate = self.rate_for(gmax);
+        if n0 == 0 || !(rate.is_finite() && rate > 0.0) {
+            // no intruders, a non-finite state (the step's guard reports it) or a gas and
+            // intruders all at rest: no candidate until a bound gives a rate (the bound only
+            // rises, so a rate once infinite stays so for the rest of the step)
+            self.t_next = f64::NAN;
             return;
         }
         if self.t_next.is_nan() {
-            self.t_next = t_from + self.exp1() / rate;
+            self.t_next = t + self.exp1() / rate;
         } else if rate != self.rate {
-            // the residual waiting time beyond t_from, Exp(old rate), as an Exp(new rate)
-            self.t_next = t_from + (self.t_next - t_from) * (self.rate / rate);
+            // the residual waiting time beyond t, Exp(old rate), as an Exp(new rate)
+            self.t_next = t + (self.t_next - t) * (self.rate / rate);
         }
+        self.gmax = gmax;
+        self.rate = rate;
+    }
+
+    #[inline(always)]
+    unsafe fn advance(&mut self, t_to: f64, v: [*const f64; 3], s: [*const f64; 3], g: usize) {
+        // nothing due (or no candidate possible: `NAN`, so the comparison is negated): with few
+        // intruders most intervals are such, and their set-up was the larger part of an
+        // intruder collision's cost
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        if !(self.t_next < t_to) {
+            return;
+        }
+        let n0 = self.len();
+        let (mut gmax, mut rate) = (self.gmax, self.rate);
         // The loop works on locals, written back at the end: through `&mut self` the compiler
         // must assume the intruders' arrays may alias the struct's own fields, and would store
         // and reload the counters, the clock and the generator's state around every write.
@@ -217,7 +185,7 @@ impl Spectator for IntruderBlock<'_> {
         let mut gmax2 = gmax * gmax;
         let mut rng = self.rng.clone();
         let (mat, spin, track) = (self.mat, self.spin, self.track);
-        let vg = vmax2.sqrt();
+        let vg = self.vg;
         // SAFETY (of every access below): the caller's contract for the gas (`j < g`); the
         // intruders' slices have length `n0` (and the spin and tracking ones too when carried:
         // `IntruderBlock::new`'s view), and `i < n0`
@@ -307,6 +275,8 @@ impl Spectator for IntruderBlock<'_> {
                     unit = gmax * (1.0 / (1u64 << ACC_BITS) as f64);
                     rate = n0 as f64 * mat.cross_section * gmax;
                     if !rate.is_finite() {
+                        // no candidate for the rest of the step (see `bound`)
+                        t_next = f64::NAN;
                         break;
                     }
                 }
@@ -315,11 +285,104 @@ impl Spectator for IntruderBlock<'_> {
         }
         self.t_next = t_next;
         self.vmax0 = vmax0;
+        self.gmax = gmax;
         self.rate = rate;
-        self.seen_vmax2 = vmax2;
         self.rng = rng;
         self.candidates += cand;
         self.collisions += coll;
         self.violations += viol;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Material;
+    use crate::rng::{Purpose, stream};
+
+    /// Spin, position and velocity arrays of `n` particles, velocities and spins standard
+    /// normal per component.
+    fn arrays(n: usize, seed: u64) -> [[Vec<f64>; 3]; 4] {
+        let mut rng = stream(seed, 0, Purpose::InitVelocity, 0, 0);
+        let mut normal =
+            || -> Vec<f64> { (0..n).map(|_| StandardNormal.sample(&mut rng)).collect() };
+        [
+            [normal(), normal(), normal()],
+            [normal(), normal(), normal()],
+            [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+            [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+        ]
+    }
+
+    /// Runs 40 intruders against a constant gas of 50 over `[0, 3]`, with the gas's bound
+    /// raised at `t = 1`, the advances ending at `ends`; returns the intruders' arrays, the
+    /// counters and the pending candidate time.
+    fn run(ends: &[f64]) -> ([[Vec<f64>; 3]; 4], [u64; 3], f64) {
+        let gas = Material::new(0.9, 0.9, 0.4).unwrap();
+        let cfg = IntruderConfig {
+            material: IntruderMaterial::new(&gas, 2.0, 1.5, 0.3, 0.8, 0.5).unwrap(),
+            count: 40,
+            spin: true,
+            kick_factor: 1.0,
+            start_t0_over_t: 1.0,
+            start_r0_over_t: 1.0,
+        };
+        let [gv, gs, ..] = arrays(50, 1);
+        let vmax2 = (0..50)
+            .map(|j| gv[0][j] * gv[0][j] + gv[1][j] * gv[1][j] + gv[2][j] * gv[2][j])
+            .fold(0.0, f64::max);
+        let mut a = arrays(40, 2);
+        let [av, as_, ax, ap] = &mut a;
+        let [v0, v1, v2] = av;
+        let [s0, s1, s2] = as_;
+        let [x0, x1, x2] = ax;
+        let [p0, p1, p2] = ap;
+        let view = BlockView {
+            v: [v0, v1, v2],
+            s: [s0, s1, s2],
+            x: [x0, x1, x2],
+            p: [p0, p1, p2],
+            u: [&mut [], &mut [], &mut []],
+        };
+        let mut ib = IntruderBlock::new(&cfg, view, true, stream(3, 0, Purpose::Intruders, 0, 0));
+        ib.open(1.0, [0.0; 3], 0.0);
+        let v = vec3::each(|k| gv[k].as_ptr());
+        let s = vec3::each(|k| gs[k].as_ptr());
+        ib.bound(0.0, vmax2);
+        let mut raised = false;
+        for &t in ends {
+            if t > 1.0 && !raised {
+                // SAFETY: the gas's arrays, 50 elements each, not written
+                unsafe { ib.advance(1.0, v, s, 50) };
+                ib.bound(1.0, 4.0 * vmax2);
+                raised = true;
+            }
+            // SAFETY: as above
+            unsafe { ib.advance(t, v, s, 50) };
+        }
+        let counts = [ib.candidates, ib.collisions, ib.violations];
+        let t_next = ib.t_next;
+        (a, counts, t_next)
+    }
+
+    /// The candidate process does not depend on where the gas's constant intervals end: an
+    /// interval with nothing due returns at once, one with candidates runs them, and a bound
+    /// raised mid-step rescales the pending waiting time, the same bits however the time is
+    /// cut.
+    #[test]
+    fn the_intervals_ends_do_not_change_the_candidates() {
+        let whole = run(&[3.0]);
+        let fine: Vec<f64> = (1..=300).map(|k| k as f64 * 0.01).collect();
+        let cut = run(&fine);
+        let uneven = run(&[0.3, 0.31, 0.9, 1.0, 1.0, 2.5, 3.0]);
+        let [cand, coll, viol] = whole.1;
+        assert!(cand > 100 && coll > 20 && viol == 0, "{:?}", whole.1);
+        for other in [&cut, &uneven] {
+            assert_eq!(other.1, whole.1);
+            assert_eq!(other.2.to_bits(), whole.2.to_bits());
+            for (a, b) in other.0.iter().flatten().zip(whole.0.iter().flatten()) {
+                assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+            }
+        }
     }
 }

@@ -132,13 +132,17 @@ pub fn exp1(rng: &mut Rng) -> f64 {
     if x < z.x[i + 1] {
         return x;
     }
-    exp1_outside(rng, i, x)
+    // the generator goes by value and comes back: a `&mut` to it would let its state escape,
+    // and the caller's loop would then keep it in memory, a load and a store per word drawn
+    let (x, state) = exp1_outside(rng.clone(), i, x);
+    *rng = state;
+    x
 }
 
 /// The draws outside the layers' inner rectangles (2.2 %): the tail and the wedges.
 #[cold]
 #[inline(never)]
-fn exp1_outside(rng: &mut Rng, mut i: usize, mut x: f64) -> f64 {
+fn exp1_outside(mut rng: Rng, mut i: usize, mut x: f64) -> (f64, Rng) {
     let z = &ZIGGURAT;
     let mut base = 0.0;
     loop {
@@ -146,13 +150,13 @@ fn exp1_outside(rng: &mut Rng, mut i: usize, mut x: f64) -> f64 {
             // beyond R: R plus a fresh Exp(1)
             base += R;
         } else if z.f[i] + (z.f[i + 1] - z.f[i]) * unit_f64(rng.next_u64()) < exp(-x) {
-            return base + x;
+            return (base + x, rng);
         }
         let w = rng.next_u64();
         i = (w & 0xff) as usize;
         x = exact_f64(w >> 12) * z.scaled[i];
         if x < z.x[i + 1] {
-            return base + x;
+            return (base + x, rng);
         }
     }
 }
