@@ -85,23 +85,26 @@ fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
 }
 
 /// Gas collisions per second without intruders; the intruder collision's cost from the extra
-/// time of the run with them (same gas, same collisions: the gas is the same bits).
+/// time of the run with them (same gas, same collisions: the gas is the same bits). The two
+/// runs alternate, so that a drift of the machine's speed reaches both minima alike.
 fn intruder_cost(reps: usize) {
     let gas = cfg(0.9, true, true);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     for (m0, count) in [
         (2.0, gas.particles),
         (1e-3, gas.particles),
         (2.0, gas.particles / 10),
     ] {
         let with = with_intruders(m0, count);
-        let (ta, ca) = best(&gas, reps);
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
-        let mut tb = f64::INFINITY;
-        let mut ci = 0;
+        let (mut ta, mut tb) = (f64::INFINITY, f64::INFINITY);
+        let (mut ca, mut ci) = (0, 0);
         for _ in 0..reps {
+            let r = pool.install(|| run_replicas(&gas, 1, &Control::default()));
+            ta = ta.min(r[0].timing.step_s);
+            ca = r[0].counters.collisions;
             let r = pool.install(|| run_replicas(&with, 1, &Control::default()));
             tb = tb.min(r[0].timing.step_s);
             ci = r[0].counters.intruder_collisions;
@@ -120,9 +123,9 @@ fn intruder_cost(reps: usize) {
 fn main() {
     if std::env::args().any(|a| a == "intruders") {
         println!(
-            "intruder benchmark: N = 200000, N0 = N and N/10, 40 collisions per particle, 1 thread, best of 3"
+            "intruder benchmark: N = 200000, N0 = N and N/10, 40 collisions per particle, 1 thread, best of 5, alternated"
         );
-        intruder_cost(3);
+        intruder_cost(5);
         return;
     }
     let only_observers = std::env::args().any(|a| a == "observers");
