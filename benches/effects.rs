@@ -44,14 +44,15 @@ fn observed(beta: f64, spin: bool, track: bool, vacf: bool, distributions: bool)
 
 /// Best stepping time of `reps` runs (the least disturbed by other load on a shared machine).
 fn best(c: &DsmcConfig, reps: usize) -> (f64, u64) {
-    let (t, coll, _) = best_with_dist(c, reps);
+    let (t, coll, _) = best_with_dist(c, reps, 1);
     (t, coll)
 }
 
-/// [`best`], and the share of the stepping time spent binning the distributions (same runs).
-fn best_with_dist(c: &DsmcConfig, reps: usize) -> (f64, u64, f64) {
+/// [`best`] on `threads` threads, and the share of the stepping time spent binning the
+/// distributions (same runs).
+fn best_with_dist(c: &DsmcConfig, reps: usize, threads: usize) -> (f64, u64, f64) {
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(threads)
         .build()
         .unwrap();
     let mut t = f64::INFINITY;
@@ -178,7 +179,7 @@ fn main() {
     };
     for (na, a, nb, b) in all {
         let (ta, ca) = best(&a, reps);
-        let (tb, cb, share) = best_with_dist(&b, reps);
+        let (tb, cb, share) = best_with_dist(&b, reps, 1);
         if b.distributions {
             println!(
                 "  (binning the distributions: {:.1} % of the stepping time of `{nb}`, same runs)",
@@ -194,4 +195,11 @@ fn main() {
             tb / ta
         );
     }
+    // one replica on two threads: the blocks step in parallel, and so does the binning of a
+    // snapshot (before session 10 it was serial, and its share of the time doubled here)
+    let (t2, _, share2) = best_with_dist(&observed(0.9, true, true, true, true), reps, 2);
+    println!(
+        "  (binning the distributions on 2 threads, one replica: {:.1} % of the stepping time, {t2:.3} s)",
+        100.0 * share2
+    );
 }

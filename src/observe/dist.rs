@@ -91,8 +91,14 @@ impl Histograms {
     }
 
     /// Bins particles `0..n` (velocity `v(i)`, spin `s(i)` in velocity units, `s` only with spin
-    /// histograms), reduced by their own centred `T` and their `R` (two passes).
-    pub fn add(&mut self, n: usize, v: impl Fn(usize) -> [f64; 3], s: impl Fn(usize) -> [f64; 3]) {
+    /// histograms), reduced by their own centred `T` and their `R` (two passes: the sums behind
+    /// `T` and `R` in order, then the binning, in chunks on the worker threads).
+    pub fn add(
+        &mut self,
+        n: usize,
+        v: impl Fn(usize) -> [f64; 3] + Sync,
+        s: impl Fn(usize) -> [f64; 3] + Sync,
+    ) {
         if n == 0 {
             return;
         }
@@ -127,63 +133,130 @@ impl Histograms {
         if !(kc.is_finite() && kw.is_finite()) {
             return;
         }
+        let scale = Reduction {
+            vbar,
+            kc,
+            kw,
+            spin,
+            tail: tail_edges().try_into().expect("TAIL_BINS + 1 edges"),
+        };
+        // Integer counts: their sum is exact in any order, so the result does not depend on
+        // the chunks or the threads (a snapshot is serial otherwise, which with more threads
+        // than replicas left the other threads idle).
+        use rayon::prelude::*;
+        let counts = (0..n.div_ceil(BIN_CHUNK))
+            .into_par_iter()
+            .map(|k| scale.bin(k * BIN_CHUNK..n.min((k + 1) * BIN_CHUNK), &v, &s))
+            .reduce(Counts::default, Counts::sum);
+        for (dst, src) in [
+            (&mut self.c[..], &counts.c[..]),
+            (&mut self.tail[..], &counts.tail[..]),
+            (&mut self.w[..], &counts.w[..]),
+            (&mut self.cos[..], &counts.cos[..]),
+        ] {
+            // (the spin histograms are empty without spin: nothing to add)
+            for (x, &c) in dst.iter_mut().zip(src) {
+                *x += c as f64;
+            }
+        }
+        self.particles += nf;
+        self.snapshots += 1;
+    }
+}
+
+/// Particles binned by one task of a snapshot.
+const BIN_CHUNK: usize = 16384;
+
+/// A snapshot's reduction to `c`, `w*` and the bins' edges.
+struct Reduction {
+    vbar: [f64; 3],
+    kc: f64,
+    kw: f64,
+    spin: bool,
+    tail: [f64; TAIL_BINS + 1],
+}
+
+/// Counts of one chunk of a snapshot, in fixed-size arrays (their indices need no bounds
+/// checks, the histograms' `Vec`s did).
+#[derive(Clone)]
+struct Counts {
+    c: [u64; C_BINS],
+    tail: [u64; TAIL_BINS],
+    w: [u64; C_BINS],
+    cos: [u64; COS_BINS],
+}
+
+impl Default for Counts {
+    fn default() -> Self {
+        Counts {
+            c: [0; C_BINS],
+            tail: [0; TAIL_BINS],
+            w: [0; C_BINS],
+            cos: [0; COS_BINS],
+        }
+    }
+}
+
+impl Counts {
+    fn sum(mut self, o: Counts) -> Counts {
+        let add = |a: &mut [u64], b: &[u64]| a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+        add(&mut self.c, &o.c);
+        add(&mut self.tail, &o.tail);
+        add(&mut self.w, &o.w);
+        add(&mut self.cos, &o.cos);
+        self
+    }
+}
+
+impl Reduction {
+    /// Bins particles `range`: counted in two interleaved copies, even and odd particles, so
+    /// that the increments of the popular bins do not wait on each other through memory.
+    #[inline(always)]
+    fn bin(
+        &self,
+        range: std::ops::Range<usize>,
+        v: &impl Fn(usize) -> [f64; 3],
+        s: &impl Fn(usize) -> [f64; 3],
+    ) -> Counts {
+        let (vbar, kc, kw, spin, tail) = (self.vbar, self.kc, self.kw, self.spin, &self.tail);
         let cb = C_BINS as f64 / C_MAX;
         let guess = tail_guesses();
-        let tail: [f64; TAIL_BINS + 1] = tail_edges().try_into().expect("TAIL_BINS + 1 edges");
         let cosb = COS_BINS as f64 / 2.0;
-        // Counted into fixed-size local arrays (their indices need no bounds checks, the Vecs'
-        // did) in two interleaved copies, even and odd particles, so that the increments of
-        // the popular bins do not wait on each other through memory; the copies are summed
-        // into the histograms at the end. The bins are computed as before: the same counts.
-        let mut hc = [[0u64; C_BINS]; 2];
-        let mut ht = [[0u64; TAIL_BINS]; 2];
-        let mut hw = [[0u64; C_BINS]; 2];
-        let mut hcos = [[0u64; COS_BINS]; 2];
-        for i in 0..n {
-            let h = i & 1;
+        let mut h = [Counts::default(), Counts::default()];
+        for i in range {
+            let h = &mut h[i & 1];
             let x = v(i);
             let d = [x[0] - vbar[0], x[1] - vbar[1], x[2] - vbar[2]];
             let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             let c2 = dd * kc;
             let c = c2.sqrt();
             if let Some(j) = lin_bin::<C_BINS>(c * cb) {
-                hc[h][j] += 1;
+                h.c[j] += 1;
             }
             let j = if c2 < TAIL_MIN {
                 0
             } else {
-                tail_bin(c2, guess, &tail)
+                tail_bin(c2, guess, tail)
             };
             if j < TAIL_BINS {
-                ht[h][j] += 1;
+                h.tail[j] += 1;
             }
             if spin {
                 let y = s(i);
                 let ss = y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
                 if let Some(j) = lin_bin::<C_BINS>((ss * kw).sqrt() * cb) {
-                    hw[h][j] += 1;
+                    h.w[j] += 1;
                 }
                 let den = (dd * ss).sqrt();
                 if den > 0.0 {
                     let x = (d[0] * y[0] + d[1] * y[1] + d[2] * y[2]) / den;
                     let j = lin_bin::<COS_BINS>((x + 1.0) * cosb).unwrap_or(COS_BINS - 1);
-                    hcos[h][j] += 1;
+                    h.cos[j] += 1;
                 }
             }
         }
-        for (dst, src) in [
-            (&mut self.c[..], [&hc[0][..], &hc[1][..]]),
-            (&mut self.tail[..], [&ht[0][..], &ht[1][..]]),
-            (&mut self.w[..], [&hw[0][..], &hw[1][..]]),
-            (&mut self.cos[..], [&hcos[0][..], &hcos[1][..]]),
-        ] {
-            // (the spin histograms are empty without spin: nothing to add)
-            for (j, x) in dst.iter_mut().enumerate() {
-                *x += (src[0][j] + src[1][j]) as f64;
-            }
-        }
-        self.particles += nf;
-        self.snapshots += 1;
+        let [a, b] = h;
+        a.sum(b)
     }
 }
 
