@@ -85,8 +85,8 @@ fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
     }
 }
 
-/// Gas collisions per second without intruders; the intruder collision's cost from the extra
-/// time of the run with them (same gas, same collisions: the gas is the same bits). The two
+/// The gas collision's time without intruders; the intruder collision's from the extra time
+/// of the run with them (same gas, same collisions: the gas is the same bits). The two
 /// runs alternate, so that a drift of the machine's speed reaches both minima alike.
 fn intruder_cost(reps: usize) {
     let gas = cfg(0.9, true, true);

@@ -210,8 +210,9 @@ pub trait Spectator {
     /// (spins, when carried) are read through `v` (`s`).
     ///
     /// # Safety
-    /// `v` (and `s`, when the spectator reads spins) must be valid for reads of `g` elements and
-    /// not written during the call.
+    /// `g >= 1` (a candidate's partner is drawn below `g`), and `v` (and `s`, when the
+    /// spectator reads spins) must be valid for reads of `g` elements and not written during
+    /// the call.
     unsafe fn advance(&mut self, t_to: f64, v: [*const f64; 3], s: [*const f64; 3], g: usize);
 }
 

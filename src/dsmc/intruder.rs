@@ -90,8 +90,8 @@ impl<'a> IntruderBlock<'a> {
     /// the intruders are rescaled and re-framed with the gas), their moments (after the
     /// transform and before the kick), and the half-kick of standard deviation `kick_sd` per
     /// component. Sets the majorant's `max |v0|`. The transform and the moments are the gas's
-    /// own opening pass (`open::prepare_block`: four lanes, compensated sums), which took about
-    /// a third of the instructions of a plain per-intruder loop.
+    /// own opening pass (`open::prepare_block`: four lanes, compensated sums): about 54
+    /// instructions per intruder where a plain loop of its own took 89.
     pub fn open(&mut self, lambda: f64, shift: [f64; 3], kick_sd: f64) -> BlockMoments {
         let p = if self.spin {
             prepare_block::<true>(&mut self.view, lambda, shift, None)
@@ -175,6 +175,7 @@ impl Spectator for IntruderBlock<'_> {
         if !(self.t_next < t_to) {
             return;
         }
+        debug_assert!(g >= 1, "a spectator's interval needs a gas");
         let n0 = self.len();
         let (mut gmax, mut rate) = (self.gmax, self.rate);
         // The loop works on locals, written back at the end: through `&mut self` the compiler
@@ -300,12 +301,15 @@ mod tests {
     use crate::model::Material;
     use crate::rng::{Purpose, stream};
 
-    /// Spin, position and velocity arrays of `n` particles, velocities and spins standard
-    /// normal per component.
-    fn arrays(n: usize, seed: u64) -> [[Vec<f64>; 3]; 4] {
+    /// Velocity, spin, position and `p` arrays of `n` particles, velocities and spins normal of
+    /// standard deviation `sd` per component.
+    fn arrays(n: usize, seed: u64, sd: f64) -> [[Vec<f64>; 3]; 4] {
         let mut rng = stream(seed, 0, Purpose::InitVelocity, 0, 0);
-        let mut normal =
-            || -> Vec<f64> { (0..n).map(|_| StandardNormal.sample(&mut rng)).collect() };
+        let mut normal = || -> Vec<f64> {
+            (0..n)
+                .map(|_| sd * Distribution::<f64>::sample(&StandardNormal, &mut rng))
+                .collect()
+        };
         [
             [normal(), normal(), normal()],
             [normal(), normal(), normal()],
@@ -314,9 +318,11 @@ mod tests {
         ]
     }
 
-    /// Runs 40 intruders against a constant gas of 50 over `[0, 3]`, with the gas's bound
-    /// raised at `t = 1`, the advances ending at `ends`; returns the intruders' arrays, the
-    /// counters and the pending candidate time.
+    /// Runs 40 slow intruders (they speed up, so their own bound rises too) against a constant
+    /// gas of 50 over `[0, 3]`, with the gas's bound raised at `t = 1`, the advances ending at
+    /// `ends`; returns the intruders' arrays, the counters and the pending candidate time. Checks
+    /// on the way that no candidate due is left pending after an advance, and that the raise
+    /// keeps the pending candidate's residual waiting time in units of the rate.
     fn run(ends: &[f64]) -> ([[Vec<f64>; 3]; 4], [u64; 3], f64) {
         let gas = Material::new(0.9, 0.9, 0.4).unwrap();
         let cfg = IntruderConfig {
@@ -327,11 +333,11 @@ mod tests {
             start_t0_over_t: 1.0,
             start_r0_over_t: 1.0,
         };
-        let [gv, gs, ..] = arrays(50, 1);
+        let [gv, gs, ..] = arrays(50, 1, 1.0);
         let vmax2 = (0..50)
             .map(|j| gv[0][j] * gv[0][j] + gv[1][j] * gv[1][j] + gv[2][j] * gv[2][j])
             .fold(0.0, f64::max);
-        let mut a = arrays(40, 2);
+        let mut a = arrays(40, 2, 0.2);
         let [av, as_, ax, ap] = &mut a;
         let [v0, v1, v2] = av;
         let [s0, s1, s2] = as_;
@@ -346,20 +352,28 @@ mod tests {
         };
         let mut ib = IntruderBlock::new(&cfg, view, true, stream(3, 0, Purpose::Intruders, 0, 0));
         ib.open(1.0, [0.0; 3], 0.0);
+        let vmax0 = ib.vmax0;
         let v = vec3::each(|k| gv[k].as_ptr());
         let s = vec3::each(|k| gs[k].as_ptr());
         ib.bound(0.0, vmax2);
         let mut raised = false;
+        let advance = |ib: &mut IntruderBlock<'_>, t: f64| {
+            // SAFETY: the gas's arrays, 50 elements each, not written
+            unsafe { ib.advance(t, v, s, 50) };
+            assert!(ib.t_next >= t, "a candidate due before {t} left pending");
+        };
         for &t in ends {
             if t > 1.0 && !raised {
-                // SAFETY: the gas's arrays, 50 elements each, not written
-                unsafe { ib.advance(1.0, v, s, 50) };
+                advance(&mut ib, 1.0);
+                let (t_next, rate) = (ib.t_next, ib.rate);
                 ib.bound(1.0, 4.0 * vmax2);
+                assert!(ib.rate > rate);
+                assert_eq!(ib.t_next, 1.0 + (t_next - 1.0) * (rate / ib.rate));
                 raised = true;
             }
-            // SAFETY: as above
-            unsafe { ib.advance(t, v, s, 50) };
+            advance(&mut ib, t);
         }
+        assert!(ib.vmax0 > vmax0, "the intruders' bound never rose");
         let counts = [ib.candidates, ib.collisions, ib.violations];
         let t_next = ib.t_next;
         (a, counts, t_next)
