@@ -131,7 +131,9 @@ fn main() {
     }
     let only_observers = std::env::args().any(|a| a == "observers");
     let reps = if only_observers { 5 } else { 3 };
-    println!("effects benchmark: N = 200000, 40 collisions per particle, 1 thread, best of {reps}");
+    println!(
+        "effects benchmark: N = 200000, 40 collisions per particle, 1 thread (the last line: 2), best of {reps}"
+    );
     let observers = [
         (
             "rough, tracking on",
@@ -196,7 +198,8 @@ fn main() {
         );
     }
     // one replica on two threads: the blocks step in parallel, and so does the binning of a
-    // snapshot (before session 10 it was serial, and its share of the time doubled here)
+    // snapshot (before session 10 it was serial, and its share of the time grew here: 3.2-3.5 %
+    // against 2.1-2.8 % on one thread)
     let (t2, _, share2) = best_with_dist(&observed(0.9, true, true, true, true), reps, 2);
     println!(
         "  (binning the distributions on 2 threads, one replica: {:.1} % of the stepping time, {t2:.3} s)",

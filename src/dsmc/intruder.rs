@@ -171,11 +171,11 @@ impl Spectator for IntruderBlock<'_> {
         // nothing due (or no candidate possible: `NAN`, so the comparison is negated): with few
         // intruders most intervals are such, and their set-up was the larger part of an
         // intruder collision's cost
+        debug_assert!(g >= 1, "a spectator's interval needs a gas");
         #[allow(clippy::neg_cmp_op_on_partial_ord)]
         if !(self.t_next < t_to) {
             return;
         }
-        debug_assert!(g >= 1, "a spectator's interval needs a gas");
         let n0 = self.len();
         let (mut gmax, mut rate) = (self.gmax, self.rate);
         // The loop works on locals, written back at the end: through `&mut self` the compiler

@@ -141,8 +141,8 @@ impl Histograms {
             tail: tail_edges().try_into().expect("TAIL_BINS + 1 edges"),
         };
         // Integer counts: their sum is exact in any order, so the result does not depend on
-        // the chunks or the threads (a snapshot is serial otherwise, which with more threads
-        // than replicas left the other threads idle).
+        // the chunks or the threads (binned serially, a snapshot left the other threads idle
+        // when there were more threads than replicas).
         use rayon::prelude::*;
         let counts = (0..n.div_ceil(BIN_CHUNK))
             .into_par_iter()
@@ -375,6 +375,43 @@ pub fn bin_average(f: impl Fn(f64) -> f64, a: f64, b: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Chunks and threads do not change a snapshot's counts: one of 50001 particles (four
+    /// chunks, the last short), with spins, gives the same histograms on pools of 1 and 3
+    /// threads, and no chunk is lost or counted twice (every particle has a `cos theta` bin).
+    #[test]
+    fn chunked_binning_is_the_same_on_any_number_of_threads() {
+        let n = 50001;
+        // a deterministic, roughly Maxwellian cloud with a few outliers beyond the bins
+        let val = |i: usize, k: usize| {
+            let x = ((i * 7919 + k * 104729) % 10007) as f64 / 10007.0;
+            let g = (x - 0.5) * 3.4;
+            if i % 997 == 0 { 40.0 * g } else { g }
+        };
+        let bin = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut h = Histograms::new(true);
+            pool.install(|| {
+                h.add(
+                    n,
+                    |i| [val(i, 0), val(i, 1), val(i, 2)],
+                    |i| [val(i, 3), val(i, 4), val(i, 5)],
+                )
+            });
+            h
+        };
+        let (one, three) = (bin(1), bin(3));
+        assert_eq!(one, three);
+        // every particle lands in the tail's histogram or beyond its last edge, and in the
+        // cos histogram (no zero spins here)
+        let sum = |x: &[f64]| x.iter().sum::<f64>();
+        assert!(sum(&one.tail) <= n as f64 && sum(&one.tail) > 0.99 * n as f64);
+        assert_eq!(sum(&one.cos), n as f64);
+        assert_eq!((one.particles, one.snapshots), (n as f64, 1));
+    }
 
     fn simpson2(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
         let h = (b - a) / n as f64;

@@ -118,7 +118,8 @@ pub struct Timing {
     pub collide_s: f64,
     #[serde(default)]
     pub close_s: f64,
-    /// Binning the distributions (inside `step_s`; DSMC and MD).
+    /// Binning the distributions (inside `step_s`; DSMC only). With several replicas on several
+    /// threads it can include work a waiting thread stole from another replica's step.
     #[serde(default)]
     pub dist_s: f64,
 }
