@@ -386,7 +386,7 @@ mod tests {
         let val = |i: usize, k: usize| {
             let x = ((i * 7919 + k * 104729) % 10007) as f64 / 10007.0;
             let g = (x - 0.5) * 3.4;
-            if i % 997 == 0 { 40.0 * g } else { g }
+            if i.is_multiple_of(997) { 40.0 * g } else { g }
         };
         let bin = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
