@@ -64,6 +64,12 @@ pub fn tail_edges() -> Vec<f64> {
         .collect()
 }
 
+/// [`tail_edges`] as an array, built once (the binning of every snapshot reads it).
+fn tail_edge_array() -> &'static [f64; TAIL_BINS + 1] {
+    static EDGES: std::sync::OnceLock<[f64; TAIL_BINS + 1]> = std::sync::OnceLock::new();
+    EDGES.get_or_init(|| tail_edges().try_into().expect("TAIL_BINS + 1 edges"))
+}
+
 impl Histograms {
     pub fn new(spin: bool) -> Histograms {
         let z = |n: usize, on: bool| vec![0.0; if on { n } else { 0 }];
@@ -138,7 +144,7 @@ impl Histograms {
             kc,
             kw,
             spin,
-            tail: tail_edges().try_into().expect("TAIL_BINS + 1 edges"),
+            tail: tail_edge_array(),
         };
         // Integer counts: their sum is exact in any order, so the result does not depend on
         // the chunks or the threads (binned serially, a snapshot left the other threads idle
@@ -173,7 +179,7 @@ struct Reduction {
     kc: f64,
     kw: f64,
     spin: bool,
-    tail: [f64; TAIL_BINS + 1],
+    tail: &'static [f64; TAIL_BINS + 1],
 }
 
 /// Counts of one chunk of a snapshot, in fixed-size arrays (their indices need no bounds
@@ -218,7 +224,7 @@ impl Reduction {
         v: &impl Fn(usize) -> [f64; 3],
         s: &impl Fn(usize) -> [f64; 3],
     ) -> Counts {
-        let (vbar, kc, kw, spin, tail) = (self.vbar, self.kc, self.kw, self.spin, &self.tail);
+        let (vbar, kc, kw, spin, tail) = (self.vbar, self.kc, self.kw, self.spin, self.tail);
         let cb = C_BINS as f64 / C_MAX;
         let guess = tail_guesses();
         let cosb = COS_BINS as f64 / 2.0;
@@ -282,7 +288,7 @@ const GUESS_CELLS: usize =
 fn tail_guesses() -> &'static [u8; GUESS_CELLS] {
     static GUESSES: std::sync::OnceLock<[u8; GUESS_CELLS]> = std::sync::OnceLock::new();
     GUESSES.get_or_init(|| {
-        let edges = tail_edges();
+        let edges = tail_edge_array();
         let base = TAIL_MIN.to_bits() >> GUESS_SHIFT;
         std::array::from_fn(|k| {
             let lo = f64::from_bits((base + k as u64) << GUESS_SHIFT).max(TAIL_MIN);
@@ -485,7 +491,7 @@ mod tests {
     /// The tail bins found without logarithms are those of the edges, at and between them.
     #[test]
     fn tail_bins_match_the_edges() {
-        let e: [f64; TAIL_BINS + 1] = tail_edges().try_into().unwrap();
+        let e = tail_edge_array();
         let tb = tail_guesses();
         for j in 1..TAIL_BINS {
             for x in [
@@ -495,12 +501,12 @@ mod tests {
                 e[j + 1] * (1.0 - 1e-15),
             ] {
                 if x < e[j + 1] && x >= e[j] {
-                    assert_eq!(tail_bin(x, tb, &e), j, "x = {x}");
+                    assert_eq!(tail_bin(x, tb, e), j, "x = {x}");
                 }
             }
         }
-        assert_eq!(tail_bin(TAIL_MAX, tb, &e), TAIL_BINS);
-        assert_eq!(tail_bin(1e300, tb, &e), TAIL_BINS);
+        assert_eq!(tail_bin(TAIL_MAX, tb, e), TAIL_BINS);
+        assert_eq!(tail_bin(1e300, tb, e), TAIL_BINS);
     }
 
     /// The cell guess and its correction give the bin of the edges for every `c^2`: 200000
@@ -509,7 +515,7 @@ mod tests {
     #[test]
     fn tail_bins_equal_a_search_of_the_edges() {
         use rand::{RngExt, SeedableRng};
-        let e: [f64; TAIL_BINS + 1] = tail_edges().try_into().unwrap();
+        let e = tail_edge_array();
         let g = tail_guesses();
         let search = |x: f64| -> usize {
             if x >= TAIL_MAX || !x.is_finite() {
@@ -523,7 +529,7 @@ mod tests {
         let edge_values = e[1..].iter().flat_map(|&x| [ulp(x, -1), x, ulp(x, 1)]);
         let random = (0..200_000).map(|_| (lo + (hi - lo) * rng.random::<f64>()).exp());
         for x in edge_values.chain(random).filter(|&x| x >= TAIL_MIN) {
-            assert_eq!(tail_bin(x, g, &e), search(x), "c2 = {x:e}");
+            assert_eq!(tail_bin(x, g, e), search(x), "c2 = {x:e}");
         }
     }
 
@@ -531,7 +537,7 @@ mod tests {
     /// the correction one step at most: the speed, not the result, depends on it).
     #[test]
     fn tail_guesses_are_at_most_one_bin_low() {
-        let e: [f64; TAIL_BINS + 1] = tail_edges().try_into().unwrap();
+        let e = tail_edge_array();
         let g = tail_guesses();
         let base = TAIL_MIN.to_bits() >> GUESS_SHIFT;
         for (k, &guess) in g.iter().enumerate() {
@@ -539,7 +545,7 @@ mod tests {
             let last = f64::from_bits(((base + k as u64 + 1) << GUESS_SHIFT) - 1);
             for x in [first, last] {
                 if x < TAIL_MAX {
-                    let d = tail_bin(x, g, &e) as i64 - guess as i64;
+                    let d = tail_bin(x, g, e) as i64 - guess as i64;
                     assert!(
                         d == 0 || d == 1,
                         "cell {k}, c2 = {x:e}: guess {guess}, off by {d}"
