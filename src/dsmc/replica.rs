@@ -619,22 +619,13 @@ const DIST_EVERY_TAU: f64 = 10.0;
 /// Bins the reduced velocities and spins of the gas as it stands between two steps.
 fn sample_distributions(hist: &mut Histograms, g: &Gas, spin: bool) {
     let n = g.len();
-    // slices of length n: the closures' indices (i < n) then need no bounds checks
     let v = [&g.v[0][..n], &g.v[1][..n], &g.v[2][..n]];
     let s = if spin {
         [&g.s[0][..n], &g.s[1][..n], &g.s[2][..n]]
     } else {
-        [&[][..], &[][..], &[][..]]
+        [&[][..]; 3]
     };
-    if spin {
-        hist.add(
-            n,
-            |i| [v[0][i], v[1][i], v[2][i]],
-            |i| [s[0][i], s[1][i], s[2][i]],
-        );
-    } else {
-        hist.add(n, |i| [v[0][i], v[1][i], v[2][i]], |_| [0.0; 3]);
-    }
+    hist.add_columns(v, s);
 }
 
 /// Runs one replica from its initial state to the end of its window.

@@ -97,14 +97,27 @@ impl Histograms {
     }
 
     /// Bins particles `0..n` (velocity `v(i)`, spin `s(i)` in velocity units, `s` only with spin
-    /// histograms), reduced by their own centred `T` and their `R` (two passes: the sums behind
-    /// `T` and `R` in order, then the binning, in chunks on the worker threads).
-    pub fn add(
-        &mut self,
-        n: usize,
-        v: impl Fn(usize) -> [f64; 3] + Sync,
-        s: impl Fn(usize) -> [f64; 3] + Sync,
-    ) {
+    /// histograms), reduced by their own centred `T` and their `R`: [`Histograms::add_columns`]
+    /// of the particles copied into columns (for callers whose particles are not stored as
+    /// columns, such as the MD's; the counts are the same).
+    pub fn add(&mut self, n: usize, v: impl Fn(usize) -> [f64; 3], s: impl Fn(usize) -> [f64; 3]) {
+        let spin = !self.w.is_empty();
+        let column = |f: &dyn Fn(usize) -> [f64; 3], k: usize| (0..n).map(|i| f(i)[k]).collect();
+        let v: [Vec<f64>; 3] = std::array::from_fn(|k| column(&v, k));
+        let s: [Vec<f64>; 3] = if spin {
+            std::array::from_fn(|k| column(&s, k))
+        } else {
+            Default::default()
+        };
+        self.add_columns([&v[0], &v[1], &v[2]], [&s[0], &s[1], &s[2]]);
+    }
+
+    /// Bins the particles whose velocity components are the columns `v` (all of one length)
+    /// and spins, in velocity units, the columns `s` (read only with spin histograms), reduced
+    /// by their own centred `T` and their `R`: two passes, the sums behind `T` and `R` in
+    /// order, then the binning, in chunks on the worker threads.
+    pub fn add_columns(&mut self, v: [&[f64]; 3], s: [&[f64]; 3]) {
+        let n = v[0].len();
         if n == 0 {
             return;
         }
@@ -119,16 +132,20 @@ impl Histograms {
             self.cos.len(),
             self.tail.len()
         );
+        assert!(
+            v.iter().all(|c| c.len() == n) && (!spin || s.iter().all(|c| c.len() == n)),
+            "columns of unequal lengths"
+        );
         let nf = n as f64;
         let (mut vbar, mut v2, mut s2) = ([0.0; 3], 0.0, 0.0);
         for i in 0..n {
-            let x = v(i);
+            let x = [v[0][i], v[1][i], v[2][i]];
             for k in 0..3 {
                 vbar[k] += x[k];
             }
             v2 += x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
             if spin {
-                let y = s(i);
+                let y = [s[0][i], s[1][i], s[2][i]];
                 s2 += y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
             }
         }
@@ -143,8 +160,7 @@ impl Histograms {
             vbar,
             kc,
             kw,
-            spin,
-            tail: tail_edge_array(),
+            tail: tail_table(),
         };
         // Integer counts: their sum is exact in any order, so the result does not depend on
         // the chunks or the threads (binned serially, a snapshot left the other threads idle
@@ -152,13 +168,19 @@ impl Histograms {
         use rayon::prelude::*;
         let counts = (0..n.div_ceil(BIN_CHUNK))
             .into_par_iter()
-            .map(|k| scale.bin(k * BIN_CHUNK..n.min((k + 1) * BIN_CHUNK), &v, &s))
+            .map(|k| {
+                let r = k * BIN_CHUNK..n.min((k + 1) * BIN_CHUNK);
+                match spin {
+                    true => scale.bin::<true>(rows(v, r.clone()), rows(s, r)),
+                    false => scale.bin::<false>(rows(v, r), [&[]; 3]),
+                }
+            })
             .reduce(Counts::default, Counts::sum);
         for (dst, src) in [
-            (&mut self.c[..], &counts.c[..]),
-            (&mut self.tail[..], &counts.tail[..]),
-            (&mut self.w[..], &counts.w[..]),
-            (&mut self.cos[..], &counts.cos[..]),
+            (&mut self.c[..], &counts.c[..C_BINS]),
+            (&mut self.tail[..], &counts.tail[..TAIL_BINS]),
+            (&mut self.w[..], &counts.w[..C_BINS]),
+            (&mut self.cos[..], &counts.cos[..COS_BINS]),
         ] {
             // (the spin histograms are empty without spin: nothing to add)
             for (x, &c) in dst.iter_mut().zip(src) {
@@ -170,35 +192,59 @@ impl Histograms {
     }
 }
 
+/// Rows `r` of three columns.
+#[inline(always)]
+fn rows(c: [&[f64]; 3], r: std::ops::Range<usize>) -> [&[f64]; 3] {
+    [&c[0][r.clone()], &c[1][r.clone()], &c[2][r]]
+}
+
 /// Particles binned by one task of a snapshot.
 const BIN_CHUNK: usize = 16384;
+
+/// Particles whose bins are computed together, in loops without branches (so that they
+/// vectorise), before they are counted.
+const GROUP: usize = 64;
+
+/// Slots of a linear histogram's counts: its bins, then one that takes what is out of range
+/// (never added to the histogram), rounded up to a power of two so that a bin index needs a
+/// mask, not a bounds check.
+const SLOTS: usize = 64;
+const _: () = assert!(C_BINS < SLOTS && COS_BINS < SLOTS && SLOTS.is_power_of_two());
+
+/// A group's `c^2`, tail cells, and slots of `|c|`, `|w*|` and `cos theta`.
+type GroupBins<'a> = (
+    &'a mut [f64; GROUP],
+    &'a mut [u16; GROUP],
+    &'a mut [u8; GROUP],
+    &'a mut [u8; GROUP],
+    &'a mut [u8; GROUP],
+);
 
 /// A snapshot's reduction to `c`, `w*` and the bins' edges.
 struct Reduction {
     vbar: [f64; 3],
     kc: f64,
     kw: f64,
-    spin: bool,
-    tail: &'static [f64; TAIL_BINS + 1],
+    tail: &'static TailTable,
 }
 
 /// Counts of one chunk of a snapshot, in fixed-size arrays (their indices need no bounds
-/// checks, the histograms' `Vec`s did).
+/// checks, the histograms' `Vec`s did); the linear ones with their out-of-range slot.
 #[derive(Clone)]
 struct Counts {
-    c: [u64; C_BINS],
-    tail: [u64; TAIL_BINS],
-    w: [u64; C_BINS],
-    cos: [u64; COS_BINS],
+    c: [u64; SLOTS],
+    tail: [u64; TAIL_BINS + 1],
+    w: [u64; SLOTS],
+    cos: [u64; SLOTS],
 }
 
 impl Default for Counts {
     fn default() -> Self {
         Counts {
-            c: [0; C_BINS],
-            tail: [0; TAIL_BINS],
-            w: [0; C_BINS],
-            cos: [0; COS_BINS],
+            c: [0; SLOTS],
+            tail: [0; TAIL_BINS + 1],
+            w: [0; SLOTS],
+            cos: [0; SLOTS],
         }
     }
 }
@@ -215,65 +261,85 @@ impl Counts {
 }
 
 impl Reduction {
-    /// Bins particles `range`: counted in two interleaved copies, even and odd particles, so
-    /// that the increments of the popular bins do not wait on each other through memory.
+    /// Bins the particles of the columns `v` (and, with `SPIN`, `s`), group by group: first
+    /// every particle's linear bins and `c^2`, then the counts, in two interleaved copies
+    /// (even and odd particles) so that the increments of the popular bins do not wait on
+    /// each other through memory.
     #[inline(always)]
-    fn bin(
-        &self,
-        range: std::ops::Range<usize>,
-        v: &impl Fn(usize) -> [f64; 3],
-        s: &impl Fn(usize) -> [f64; 3],
-    ) -> Counts {
-        let (vbar, kc, kw, spin, tail) = (self.vbar, self.kc, self.kw, self.spin, self.tail);
-        let cb = C_BINS as f64 / C_MAX;
-        let guess = tail_guesses();
-        let cosb = COS_BINS as f64 / 2.0;
+    fn bin<const SPIN: bool>(&self, v: [&[f64]; 3], s: [&[f64]; 3]) -> Counts {
         let mut h = [Counts::default(), Counts::default()];
-        for i in range {
-            let h = &mut h[i & 1];
-            let x = v(i);
-            let d = [x[0] - vbar[0], x[1] - vbar[1], x[2] - vbar[2]];
-            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            let c2 = dd * kc;
-            let c = c2.sqrt();
-            if let Some(j) = lin_bin::<C_BINS>(c * cb) {
-                h.c[j] += 1;
-            }
-            let j = if c2 < TAIL_MIN {
-                0
+        let n = v[0].len();
+        let (mut jc, mut jw, mut jcos) = ([0u8; GROUP], [0u8; GROUP], [0u8; GROUP]);
+        let (mut c2, mut cell) = ([0.0; GROUP], [0u16; GROUP]);
+        for g in (0..n).step_by(GROUP) {
+            let m = GROUP.min(n - g);
+            let v = rows(v, g..g + m);
+            let s = if SPIN {
+                rows(s, g..g + m)
             } else {
-                tail_bin(c2, guess, tail)
+                [&[][..]; 3]
             };
-            if j < TAIL_BINS {
-                h.tail[j] += 1;
-            }
-            if spin {
-                let y = s(i);
-                let ss = y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
-                if let Some(j) = lin_bin::<C_BINS>((ss * kw).sqrt() * cb) {
-                    h.w[j] += 1;
-                }
-                let den = (dd * ss).sqrt();
-                if den > 0.0 {
-                    let x = (d[0] * y[0] + d[1] * y[1] + d[2] * y[2]) / den;
-                    let j = lin_bin::<COS_BINS>((x + 1.0) * cosb).unwrap_or(COS_BINS - 1);
-                    h.cos[j] += 1;
+            let bins = (&mut c2, &mut cell, &mut jc, &mut jw, &mut jcos);
+            self.group_bins::<SPIN>(v, s, bins);
+            for l in 0..m {
+                let h = &mut h[l & 1];
+                h.c[jc[l] as usize & (SLOTS - 1)] += 1;
+                // (slot TAIL_BINS: beyond the last bin, never added)
+                h.tail[tail_bin_in(c2[l], cell[l], self.tail).min(TAIL_BINS)] += 1;
+                if SPIN {
+                    h.w[jw[l] as usize & (SLOTS - 1)] += 1;
+                    h.cos[jcos[l] as usize & (SLOTS - 1)] += 1;
                 }
             }
         }
         let [a, b] = h;
         a.sum(b)
     }
+
+    /// The group's `c^2`, its tail cells and its linear bins (`C_BINS` for `|c|` or `|w*|` out
+    /// of range, `COS_BINS` for a particle without a `cos theta`): the same IEEE operations, in
+    /// the same order, per particle as the binning has always done, only free of branches.
+    #[inline(always)]
+    fn group_bins<const SPIN: bool>(&self, v: [&[f64]; 3], s: [&[f64]; 3], bins: GroupBins<'_>) {
+        let (c2, cell, jc, jw, jcos) = bins;
+        let (vbar, kc, kw) = (self.vbar, self.kc, self.kw);
+        let cb = C_BINS as f64 / C_MAX;
+        let cosb = COS_BINS as f64 / 2.0;
+        let m = v[0].len().min(GROUP);
+        // every column cut to `m` rows, so that the loop's indices need no checks
+        let v = rows(v, 0..m);
+        let s = if SPIN { rows(s, 0..m) } else { [&[][..]; 3] };
+        for l in 0..m {
+            let d = [v[0][l] - vbar[0], v[1][l] - vbar[1], v[2][l] - vbar[2]];
+            let dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            let x = dd * kc;
+            c2[l] = x;
+            cell[l] = tail_cell(x);
+            jc[l] = lin_slot::<C_BINS>(x.sqrt() * cb);
+            if SPIN {
+                let y = [s[0][l], s[1][l], s[2][l]];
+                let ss = y[0] * y[0] + y[1] * y[1] + y[2] * y[2];
+                jw[l] = lin_slot::<C_BINS>((ss * kw).sqrt() * cb);
+                let den = (dd * ss).sqrt();
+                let x = (d[0] * y[0] + d[1] * y[1] + d[2] * y[2]) / den;
+                // the last bin takes `cos theta = 1` (and rounding beyond it)
+                let j = lin_slot::<COS_BINS>((x + 1.0) * cosb).min(COS_BINS as u8 - 1);
+                jcos[l] = if den > 0.0 { j } else { COS_BINS as u8 };
+            }
+        }
+    }
 }
 
-/// `floor(y)` as a bin of `0..N` for `0 <= y < N`, `None` for `y >= N` (and `+inf`), bin 0 for
-/// a negative `y` or NaN: what `(y as usize)` then `< N` gave, without the saturating
-/// conversion's extra instructions.
+/// `floor(y)` as a slot of a linear histogram's counts of `N` bins: `floor(y)` for
+/// `0 <= y < N`, `N` (out of range) for `y >= N` (and `+inf`), bin 0 for a negative `y` or NaN:
+/// what `(y as usize)` then `< N` gave, without the saturating conversion's extra instructions
+/// or a branch.
 #[inline(always)]
-fn lin_bin<const N: usize>(y: f64) -> Option<usize> {
+fn lin_slot<const N: usize>(y: f64) -> u8 {
     let y = y.max(0.0);
-    // SAFETY: 0 <= y < N <= usize::MAX, so its truncation is representable
-    (y < N as f64).then(|| unsafe { y.to_int_unchecked::<usize>() })
+    let y = if y < N as f64 { y } else { N as f64 };
+    // SAFETY: 0 <= y <= N < 256, so its truncation is representable
+    unsafe { y.to_int_unchecked::<i32>() as u8 }
 }
 
 /// Cells of `c^2` by the top bits of its representation (exponent and 6 bits of mantissa:
@@ -283,39 +349,64 @@ const GUESS_SHIFT: u32 = 46;
 const GUESS_CELLS: usize =
     ((TAIL_MAX.to_bits() >> GUESS_SHIFT) - (TAIL_MIN.to_bits() >> GUESS_SHIFT)) as usize + 1;
 
-/// For each cell, the tail bin (1..TAIL_BINS) of its lowest value: the first guess of
-/// [`tail_bin`], which then moves at most one bin up.
-fn tail_guesses() -> &'static [u8; GUESS_CELLS] {
-    static GUESSES: std::sync::OnceLock<[u8; GUESS_CELLS]> = std::sync::OnceLock::new();
-    GUESSES.get_or_init(|| {
+/// The cells' two extra slots: `c^2` below `TAIL_MIN` (the first bin), and at or beyond
+/// `TAIL_MAX` or NaN (no bin).
+const BELOW: usize = GUESS_CELLS;
+const BEYOND: usize = GUESS_CELLS + 1;
+
+/// What finds a `c^2`'s tail bin without a search or a logarithm.
+struct TailTable {
+    /// For each cell, the tail bin (1..TAIL_BINS) of its lowest value, which is the bin of
+    /// every `c^2` of the cell or the one below it; then 0 for [`BELOW`] and `TAIL_BINS` for
+    /// [`BEYOND`].
+    guess: [u8; GUESS_CELLS + 2],
+    /// The lower edge of the bin above each bin, where a cell's values move up one bin; NaN,
+    /// which no `c^2` reaches (even `+inf`), above the last bin (it ends at `TAIL_MAX`,
+    /// whatever the rounding of its last edge) and above "no bin".
+    up: [f64; TAIL_BINS + 2],
+}
+
+fn tail_table() -> &'static TailTable {
+    static TABLE: std::sync::OnceLock<TailTable> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
         let edges = tail_edge_array();
         let base = TAIL_MIN.to_bits() >> GUESS_SHIFT;
-        std::array::from_fn(|k| {
-            let lo = f64::from_bits((base + k as u64) << GUESS_SHIFT).max(TAIL_MIN);
-            let j = (1..TAIL_BINS).rev().find(|&j| edges[j] <= lo).unwrap_or(1);
-            j as u8
-        })
+        let guess = std::array::from_fn(|k| match k {
+            BELOW => 0,
+            BEYOND => TAIL_BINS as u8,
+            _ => {
+                let lo = f64::from_bits((base + k as u64) << GUESS_SHIFT).max(TAIL_MIN);
+                (1..TAIL_BINS).rev().find(|&j| edges[j] <= lo).unwrap_or(1) as u8
+            }
+        });
+        let up = std::array::from_fn(|j| if j < TAIL_BINS { edges[j] } else { f64::NAN });
+        TailTable { guess, up }
     })
 }
 
-/// The `c^2` bin of `c2 >= TAIL_MIN` (`TAIL_BINS` when beyond the last edge): a guess from the
-/// cell of `c2`'s leading bits ([`tail_guesses`]), moved to the bin whose edges enclose `c2`
-/// (no logarithm per particle).
+/// The cell of `c2` ([`BELOW`] under `TAIL_MIN`, [`BEYOND`] at or above `TAIL_MAX` and for
+/// NaN), from its leading bits; free of branches, so that a group of particles' cells
+/// vectorise.
 #[inline(always)]
-fn tail_bin(c2: f64, guess: &[u8; GUESS_CELLS], edges: &[f64; TAIL_BINS + 1]) -> usize {
-    if c2 >= TAIL_MAX || !c2.is_finite() {
-        return TAIL_BINS;
-    }
-    debug_assert!(c2 >= TAIL_MIN, "tail_bin of c2 = {c2} below TAIL_MIN");
-    let cell = ((c2.to_bits() >> GUESS_SHIFT) - (TAIL_MIN.to_bits() >> GUESS_SHIFT)) as usize;
-    let mut j = guess[cell.min(GUESS_CELLS - 1)] as usize;
-    while j > 1 && c2 < edges[j] {
-        j -= 1;
-    }
-    while j + 1 < TAIL_BINS && c2 >= edges[j + 1] {
-        j += 1;
-    }
-    j
+fn tail_cell(c2: f64) -> u16 {
+    let cell = ((c2.to_bits() >> GUESS_SHIFT).wrapping_sub(TAIL_MIN.to_bits() >> GUESS_SHIFT))
+        .min(GUESS_CELLS as u64 - 1);
+    let cell = if c2 < TAIL_MAX { cell } else { BEYOND as u64 };
+    (if c2 < TAIL_MIN { BELOW as u64 } else { cell }) as u16
+}
+
+/// The tail bin of `c2` in its cell `cell` (`TAIL_BINS`: none): the cell's guess, moved up one
+/// bin where `c2` has passed the next edge.
+#[inline(always)]
+fn tail_bin_in(c2: f64, cell: u16, t: &TailTable) -> usize {
+    let j = (t.guess[(cell as usize).min(BEYOND)] as usize).min(TAIL_BINS);
+    j + (c2 >= t.up[j + 1]) as usize
+}
+
+/// The `c^2` bin of `c2` (0 below `TAIL_MIN`, `TAIL_BINS` at or beyond `TAIL_MAX` and for NaN).
+#[cfg(test)]
+fn tail_bin(c2: f64) -> usize {
+    tail_bin_in(c2, tail_cell(c2), tail_table())
 }
 
 fn s1(x: f64) -> f64 {
@@ -488,11 +579,25 @@ mod tests {
         }
     }
 
+    /// The bin of `c^2` by the rule the binning has always had, from a plain search of the
+    /// edges: 0 below `TAIL_MIN` (negatives and `-inf` too), `TAIL_BINS` (none) at or beyond
+    /// `TAIL_MAX` and for NaN, else the last log bin whose lower edge is at or below it (the
+    /// last bin ends at `TAIL_MAX`, whatever the rounding of its edge).
+    fn searched_tail_bin(x: f64) -> usize {
+        let e = tail_edge_array();
+        if x < TAIL_MIN {
+            0
+        } else if x < TAIL_MAX {
+            (1..TAIL_BINS).rev().find(|&j| e[j] <= x).unwrap_or(1)
+        } else {
+            TAIL_BINS
+        }
+    }
+
     /// The tail bins found without logarithms are those of the edges, at and between them.
     #[test]
     fn tail_bins_match_the_edges() {
         let e = tail_edge_array();
-        let tb = tail_guesses();
         for j in 1..TAIL_BINS {
             for x in [
                 e[j],
@@ -501,51 +606,66 @@ mod tests {
                 e[j + 1] * (1.0 - 1e-15),
             ] {
                 if x < e[j + 1] && x >= e[j] {
-                    assert_eq!(tail_bin(x, tb, e), j, "x = {x}");
+                    assert_eq!(tail_bin(x), j, "x = {x}");
                 }
             }
         }
-        assert_eq!(tail_bin(TAIL_MAX, tb, e), TAIL_BINS);
-        assert_eq!(tail_bin(1e300, tb, e), TAIL_BINS);
+        for (x, j) in [
+            (TAIL_MAX, TAIL_BINS),
+            (1e300, TAIL_BINS),
+            (f64::INFINITY, TAIL_BINS),
+            (f64::NAN, TAIL_BINS),
+            (0.0, 0),
+            (-0.0, 0),
+            (-1.0, 0),
+            (f64::NEG_INFINITY, 0),
+            (f64::from_bits(TAIL_MIN.to_bits() - 1), 0),
+            (TAIL_MIN, 1),
+            (f64::from_bits(TAIL_MAX.to_bits() - 1), TAIL_BINS - 1),
+        ] {
+            assert_eq!(tail_bin(x), j, "x = {x:e}");
+        }
     }
 
-    /// The cell guess and its correction give the bin of the edges for every `c^2`: 200000
-    /// log-uniform values over the binned range and beyond, and each edge one ulp either side,
-    /// against a plain search of the edges (the rule of the `rough_log2` guess it replaced).
+    /// The cell guess and its one-step correction give the bin of the edges for every `c^2`:
+    /// 200000 log-uniform values over the binned range and beyond, each edge one ulp either
+    /// side, and the special values, against a plain search of the edges (the rule of the
+    /// `rough_log2` guess and the correction loops it replaced).
     #[test]
     fn tail_bins_equal_a_search_of_the_edges() {
         use rand::{RngExt, SeedableRng};
         let e = tail_edge_array();
-        let g = tail_guesses();
-        let search = |x: f64| -> usize {
-            if x >= TAIL_MAX || !x.is_finite() {
-                return TAIL_BINS;
-            }
-            (1..TAIL_BINS).rev().find(|&j| e[j] <= x).unwrap_or(1)
-        };
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
-        let (lo, hi) = (TAIL_MIN.ln(), (1.1 * TAIL_MAX).ln());
+        let (lo, hi) = ((0.5 * TAIL_MIN).ln(), (1.1 * TAIL_MAX).ln());
         let ulp = |x: f64, d: i64| f64::from_bits((x.to_bits() as i64 + d) as u64);
         let edge_values = e[1..].iter().flat_map(|&x| [ulp(x, -1), x, ulp(x, 1)]);
         let random = (0..200_000).map(|_| (lo + (hi - lo) * rng.random::<f64>()).exp());
-        for x in edge_values.chain(random).filter(|&x| x >= TAIL_MIN) {
-            assert_eq!(tail_bin(x, g, e), search(x), "c2 = {x:e}");
+        let special = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -1.0,
+            0.0,
+            1e-300,
+        ];
+        for x in edge_values.chain(random).chain(special) {
+            assert_eq!(tail_bin(x), searched_tail_bin(x), "c2 = {x:e}");
         }
     }
 
-    /// Each cell's guess is its bin or the one below, at both ends of the cell (what makes
-    /// the correction one step at most: the speed, not the result, depends on it).
+    /// Each cell's guess is its bin or the one below, at both ends of the cell, by the search
+    /// of the edges: what lets the binning correct a guess by one step, without a loop.
     #[test]
     fn tail_guesses_are_at_most_one_bin_low() {
-        let e = tail_edge_array();
-        let g = tail_guesses();
+        let g = &tail_table().guess;
         let base = TAIL_MIN.to_bits() >> GUESS_SHIFT;
-        for (k, &guess) in g.iter().enumerate() {
+        for (k, &guess) in g[..GUESS_CELLS].iter().enumerate() {
             let first = f64::from_bits((base + k as u64) << GUESS_SHIFT).max(TAIL_MIN);
             let last = f64::from_bits(((base + k as u64 + 1) << GUESS_SHIFT) - 1);
             for x in [first, last] {
                 if x < TAIL_MAX {
-                    let d = tail_bin(x, g, e) as i64 - guess as i64;
+                    assert_eq!(tail_cell(x) as usize, k, "c2 = {x:e}");
+                    let d = searched_tail_bin(x) as i64 - guess as i64;
                     assert!(
                         d == 0 || d == 1,
                         "cell {k}, c2 = {x:e}: guess {guess}, off by {d}"
@@ -553,13 +673,16 @@ mod tests {
                 }
             }
         }
+        assert_eq!((g[BELOW], g[BEYOND]), (0, TAIL_BINS as u8));
     }
 
-    /// `lin_bin` is `(y as usize)` kept when below `N`, for every kind of `y`, and the cos
-    /// bins' `unwrap_or(COS_BINS - 1)` is the old `.min(COS_BINS - 1)`.
+    /// `lin_slot` is `(y as usize)` kept when below `N` (else the out-of-range slot `N`), for
+    /// every kind of `y`, and the cos bins' `.min(COS_BINS - 1)` of it is the old
+    /// `(y as usize).min(COS_BINS - 1)`.
     #[test]
     fn linear_bins_are_the_saturating_conversions() {
         let below = |x: f64| f64::from_bits(x.to_bits() - 1);
+        let old = |y: f64, n: usize| Some(y as usize).filter(|&j| j < n).unwrap_or(n);
         let wide = [
             f64::MIN_POSITIVE / 4.0,
             -f64::MIN_POSITIVE / 4.0,
@@ -569,16 +692,14 @@ mod tests {
             -f64::MAX,
         ];
         for y in wide {
-            let old50 = Some(y as usize).filter(|&j| j < 50);
-            assert_eq!(lin_bin::<50>(y), old50, "y = {y:e}");
+            assert_eq!(lin_slot::<50>(y) as usize, old(y, 50), "y = {y:e}");
             let old_cos = (y as usize).min(COS_BINS - 1);
             assert_eq!(
-                lin_bin::<COS_BINS>(y).unwrap_or(COS_BINS - 1),
+                (lin_slot::<COS_BINS>(y) as usize).min(COS_BINS - 1),
                 old_cos,
                 "y = {y:e}"
             );
         }
-        let old = |y: f64| Some(y as usize).filter(|&j| j < 40);
         let ys = [
             f64::NAN,
             f64::NEG_INFINITY,
@@ -597,7 +718,7 @@ mod tests {
             f64::INFINITY,
         ];
         for y in ys {
-            assert_eq!(lin_bin::<40>(y), old(y), "y = {y}");
+            assert_eq!(lin_slot::<40>(y) as usize, old(y, 40), "y = {y}");
         }
     }
 
