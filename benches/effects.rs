@@ -86,8 +86,11 @@ fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
 }
 
 /// The gas collision's time without intruders; the intruder collision's from the extra time
-/// of the run with them (same gas, same collisions: the gas is the same bits). The two
-/// runs alternate, so that a drift of the machine's speed reaches both minima alike.
+/// of the run with them (same gas, same collisions: the gas is the same bits). The runs
+/// alternate, gas alone first and last (`a0 b0 a1 b1 ... a_reps`), and each run with
+/// intruders is compared with the mean of the two gas runs beside it, so that a drift of the
+/// machine's speed reaches both sides of each difference alike. Printed: the median of these
+/// `reps` paired ratios, their quartiles, and (as before) the ratio of the best times.
 fn intruder_cost(reps: usize) {
     let gas = cfg(0.9, true, true);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -100,22 +103,38 @@ fn intruder_cost(reps: usize) {
         (2.0, gas.particles / 10),
     ] {
         let with = with_intruders(m0, count);
-        let (mut ta, mut tb) = (f64::INFINITY, f64::INFINITY);
+        let run = |c: &DsmcConfig| pool.install(|| run_replicas(c, 1, &Control::default()));
+        let (mut ta, mut tb) = (Vec::new(), Vec::new());
         let (mut ca, mut ci) = (0, 0);
-        for _ in 0..reps {
-            let r = pool.install(|| run_replicas(&gas, 1, &Control::default()));
-            ta = ta.min(r[0].timing.step_s);
+        for k in 0..=reps {
+            let r = run(&gas);
+            ta.push(r[0].timing.step_s);
             ca = r[0].counters.collisions;
-            let r = pool.install(|| run_replicas(&with, 1, &Control::default()));
-            tb = tb.min(r[0].timing.step_s);
-            ci = r[0].counters.intruder_collisions;
+            if k < reps {
+                let r = run(&with);
+                tb.push(r[0].timing.step_s);
+                ci = r[0].counters.intruder_collisions;
+            }
         }
-        let per_gas = ta / ca as f64;
-        let per_intruder = (tb - ta) / ci as f64;
+        let mut ratio: Vec<f64> = (0..reps)
+            .map(|k| {
+                let a = 0.5 * (ta[k] + ta[k + 1]);
+                ((tb[k] - a) / ci as f64) / (a / ca as f64)
+            })
+            .collect();
+        ratio.sort_by(f64::total_cmp);
+        let q = |p: f64| ratio[((reps - 1) as f64 * p).round() as usize];
+        let best = |t: &[f64]| t.iter().copied().fold(f64::INFINITY, f64::min);
+        let (ba, bb) = (best(&ta), best(&tb));
+        let per_gas = ba / ca as f64;
+        let per_intruder = (bb - ba) / ci as f64;
         println!(
-            "intruders m0/m = {m0:<6} N0 = {count:<6} gas alone {ta:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with the intruders {tb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost {:.2}",
+            "intruders m0/m = {m0:<6} N0 = {count:<6} gas alone {ba:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with the intruders {bb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost: paired median {:.2} (quartiles {:.2}-{:.2}, {reps} pairs), best times {:.2}",
             1e9 * per_gas,
             1e9 * per_intruder,
+            q(0.5),
+            q(0.25),
+            q(0.75),
             per_intruder / per_gas
         );
     }
@@ -124,9 +143,9 @@ fn intruder_cost(reps: usize) {
 fn main() {
     if std::env::args().any(|a| a == "intruders") {
         println!(
-            "intruder benchmark: N = 200000, N0 = N and N/10, 40 collisions per particle, 1 thread, best of 5, alternated"
+            "intruder benchmark: N = 200000, N0 = N and N/10, 40 collisions per particle, 1 thread, 9 pairs, alternated"
         );
-        intruder_cost(5);
+        intruder_cost(9);
         return;
     }
     let only_observers = std::env::args().any(|a| a == "observers");
