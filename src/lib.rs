@@ -66,13 +66,15 @@
 //! `summary`, `merge`); [`pool`] combines results of one scene run with different seeds
 //! (`dsmc pool`, from the batch values every result carries: [`observe::columns`]); [`plot`]
 //! draws the SVG figures of a result or a sweep summary (`dsmc plot`); [`cli`] is the command
-//! line's plumbing (whole-number flags, the atomic result file, the progress bar).
+//! line's plumbing (whole-number flags, the atomic result file, the progress bar); the command
+//! line itself (flags, dispatch): [`command`].
 
 // Component loops `for k in 0..3` over several 3-vectors at once read better indexed.
 #![allow(clippy::needless_range_loop)]
 
 pub mod accuracy;
 pub mod cli;
+pub mod command;
 pub mod compare;
 pub mod dsmc;
 pub mod gas;
