@@ -34,6 +34,9 @@ pub(super) fn exchange_run(
 pub(super) struct Copies {
     /// The tracks restart (window start): neither `x` nor `p` is copied.
     pub(super) reset_tracks: bool,
+    /// The step follows the tracks (`TRACK`): without, `x`, `p` and `u` are not copied (they
+    /// are held unread through the transient, and cleared at the window start).
+    pub(super) tracks: bool,
     /// Every `x` is 0 (the previous step closed an MSD segment): filled, not copied.
     pub(super) x_zero: bool,
     /// Velocities and spins too.
@@ -59,6 +62,7 @@ pub(super) fn gather(
 ) {
     let Copies {
         reset_tracks,
+        tracks,
         x_zero,
         velocities,
     } = what;
@@ -77,7 +81,7 @@ pub(super) fn gather(
             copy(view.v[c], &a.v[c]);
             copy(view.s[c], &a.s[c]);
         }
-        if reset_tracks {
+        if reset_tracks || !tracks {
             continue;
         }
         if x_zero {

@@ -185,14 +185,26 @@ impl Replica {
 
     fn advance_until(&mut self, cfg: &DsmcConfig, ctl: &Control, batches: usize, end: u64) {
         let t0 = std::time::Instant::now();
-        // the VACF is a compiled variant of the tracked stepping (nothing of it runs without)
-        match (cfg.spin, cfg.track, cfg.vacf) {
-            (true, true, true) => self.advance_impl::<true, true, true>(cfg, ctl, batches, end),
-            (true, true, false) => self.advance_impl::<true, true, false>(cfg, ctl, batches, end),
-            (true, false, _) => self.advance_impl::<true, false, false>(cfg, ctl, batches, end),
-            (false, true, true) => self.advance_impl::<false, true, true>(cfg, ctl, batches, end),
-            (false, true, false) => self.advance_impl::<false, true, false>(cfg, ctl, batches, end),
-            (false, false, _) => self.advance_impl::<false, false, false>(cfg, ctl, batches, end),
+        let mut window_due = false;
+        loop {
+            // The transient runs untracked: the tracks (and the VACF's origins) restart at the
+            // window's first step, so nothing followed before it is ever read. The stepping
+            // returns `true` at that step, to be continued tracked.
+            let track = cfg.track && (self.in_window || self.open_window || window_due);
+            // the VACF is a compiled variant of the tracked stepping (nothing of it runs without)
+            let (b, e) = (batches, end);
+            let to_window = match (cfg.spin, track, cfg.vacf) {
+                (true, true, true) => self.advance_impl::<true, true, true>(cfg, ctl, b, e),
+                (true, true, false) => self.advance_impl::<true, true, false>(cfg, ctl, b, e),
+                (true, false, _) => self.advance_impl::<true, false, false>(cfg, ctl, b, e),
+                (false, true, true) => self.advance_impl::<false, true, true>(cfg, ctl, b, e),
+                (false, true, false) => self.advance_impl::<false, true, false>(cfg, ctl, b, e),
+                (false, false, _) => self.advance_impl::<false, false, false>(cfg, ctl, b, e),
+            };
+            if !to_window {
+                break;
+            }
+            window_due = true;
         }
         self.rec.timing.step_s += t0.elapsed().as_secs_f64();
     }
@@ -262,13 +274,13 @@ impl Replica {
         ctl: &Control,
         batches: usize,
         end: u64,
-    ) {
+    ) -> bool {
         let n = cfg.particles;
         let nf = n as f64;
         // the opening pass reads the old gas through unchecked pointers: a state of another
         // shape (a corrupt checkpoint that bypassed `matches`) must stop here, not be read
         assert!(
-            self.gas.is_shaped(n, SPIN, TRACK) && self.matches_intruders(cfg),
+            self.gas.is_shaped(n, SPIN, cfg.track) && self.matches_intruders(cfg),
             "replica state does not have the shape of its configuration (see Replica::matches)"
         );
         let lay = Layout::new(n, cfg.block_size);
@@ -276,10 +288,13 @@ impl Replica {
             // (a state saved without the origins: they are set at the next segment's end)
             self.gas.u = std::array::from_fn(|_| vec![0.0; n]);
         }
+        // the scratch has the configuration's shape (the gas's), also while the transient
+        // runs untracked: the two are swapped every step
+        let vacf = cfg.vacf && cfg.track;
         if lay.m > 1
-            && (!self.scratch.is_shaped(n, SPIN, TRACK) || VACF && !self.scratch.has_vacf())
+            && (!self.scratch.is_shaped(n, SPIN, cfg.track) || vacf && !self.scratch.has_vacf())
         {
-            self.scratch = Gas::with_vacf(n, SPIN, TRACK, VACF);
+            self.scratch = Gas::with_vacf(n, SPIN, cfg.track, vacf);
         }
         // a snapshot of the distributions every DIST_EVERY_TAU (a particle collides about 10
         // times in between, so they are nearly independent; binning every step cost 20 % of
@@ -302,7 +317,7 @@ impl Replica {
             && (self.in_window || self.open_window || self.step < end)
         {
             if ctl.stop.load(Ordering::Relaxed) {
-                return;
+                return false;
             }
             let step = self.step;
             let c = &mut self.counters;
@@ -313,6 +328,9 @@ impl Replica {
                 } else {
                     coll_pp >= cfg.transient
                 };
+            if reset_tracks && cfg.track && !TRACK {
+                return true;
+            }
             if reset_tracks {
                 self.in_window = true;
                 self.window_start_coll = c.collisions;
@@ -461,7 +479,7 @@ impl Replica {
                     .to_string(),
                 );
                 self.done = true;
-                return;
+                return false;
             }
             let sq: Vec<f64> = s2_at.iter().map(|s| (s / (3.0 * nf)).sqrt()).collect();
             let dtau = 4.0 / sqrt_pi * simpson(&sq, dt / CHECKPOINTS as f64);
@@ -610,6 +628,7 @@ impl Replica {
             self.step += 1;
             c.steps = self.step;
         }
+        false
     }
 }
 
@@ -636,4 +655,59 @@ pub fn run_replica(cfg: &DsmcConfig, replica: u64, ctl: &Control) -> ReplicaReco
         r.rec.incomplete = Some("interrupted".into());
     }
     r.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Material;
+
+    /// The transient runs untracked: through it the tracks and the VACF's origins are neither
+    /// followed nor moved between blocks (their arrays are kept, unread, in the gas and the
+    /// scratch that swap every step), and from the window's first step they are followed. A
+    /// tracked transient moved `x` at its first collision, and copying the arrays in the
+    /// exchange would shuffle them: the saving, not the result, rests on this (the goldens pin
+    /// the result's bits to those of the always-tracked stepping).
+    #[test]
+    fn the_transient_runs_untracked() {
+        let n = 10_001;
+        let mat = Material::new(0.9, 0.9, 0.4).unwrap();
+        let mut cfg = DsmcConfig::defaults(mat, n);
+        (cfg.vacf, cfg.block_size, cfg.transient) = (true, 4096, 6.0);
+        let ctl = Control::default();
+        let mut r = Replica::new(&cfg, 0);
+        // no step (`end` = 0) but the scratch's allocation; then marks: particle numbers in
+        // the gas's tracks, -1 in the scratch's
+        r.advance_until(&cfg, &ctl, usize::MAX, 0);
+        let mark = |g: &mut Gas, f: &dyn Fn(usize) -> f64| {
+            for c in g.x.iter_mut().chain(&mut g.p).chain(&mut g.u) {
+                c.iter_mut().enumerate().for_each(|(i, x)| *x = f(i));
+            }
+        };
+        mark(&mut r.gas, &|i| i as f64 + 1.0);
+        mark(&mut r.scratch, &|_| -1.0);
+        let unmoved = |g: &Gas| {
+            (g.x.iter().chain(&g.p).chain(&g.u)).all(|c| {
+                c.len() == n
+                    && (c.iter().enumerate().all(|(i, &x)| x == i as f64 + 1.0)
+                        || c.iter().all(|&x| x == -1.0))
+            })
+        };
+        // three steps of about one collision per particle: inside the transient
+        r.advance_until(&cfg, &ctl, usize::MAX, 3);
+        assert_eq!(r.steps(), 3);
+        assert!(!r.in_window && r.collisions_pp() > 2.0);
+        assert!(
+            unmoved(&r.gas) && unmoved(&r.scratch),
+            "the transient followed or moved the tracks"
+        );
+        // on to the window's second batch: tracked, its segment's displacements now in `p`
+        // (and `x` cleared for the next), the origins set at the first batch's end
+        r.advance(&cfg, &ctl, 2);
+        assert!(r.in_window && r.rec.batches.len() == 2);
+        let moved = |a: &[Vec<f64>; 3]| a.iter().all(|c| c.iter().any(|&x| x != 0.0));
+        assert!(moved(&r.gas.p) && moved(&r.gas.u));
+        let d: Vec<_> = r.rec.batches.iter().map(|b| b.d_over_de).collect();
+        assert!(d[1].is_some_and(|d| d > 0.0), "D/D_E by batch: {d:?}");
+    }
 }

@@ -128,6 +128,7 @@ fn open_block<const SPIN: bool, const TRACK: bool>(
             view,
             Copies {
                 reset_tracks: plan.reset_tracks,
+                tracks: TRACK,
                 x_zero: plan.x_zero,
                 velocities: fused.is_none(),
             },
@@ -604,6 +605,7 @@ mod tests {
                         view,
                         Copies {
                             reset_tracks: plan.reset_tracks,
+                            tracks: true,
                             x_zero: plan.x_zero,
                             velocities: true,
                         },
