@@ -92,6 +92,7 @@ fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
 /// machine's speed reaches both sides of each difference alike. Printed: the median of these
 /// `reps` paired ratios, their quartiles, and (as before) the ratio of the best times.
 fn intruder_cost(reps: usize) {
+    assert!(reps > 0, "at least one pair");
     let gas = cfg(0.9, true, true);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -125,7 +126,8 @@ fn intruder_cost(reps: usize) {
         ratio.sort_by(f64::total_cmp);
         let q = |p: f64| ratio[((reps - 1) as f64 * p).round() as usize];
         let best = |t: &[f64]| t.iter().copied().fold(f64::INFINITY, f64::min);
-        let (ba, bb) = (best(&ta), best(&tb));
+        // (as many gas runs as intruder runs: the minimum of one more would be biased low)
+        let (ba, bb) = (best(&ta[..reps]), best(&tb));
         let per_gas = ba / ca as f64;
         let per_intruder = (bb - ba) / ci as f64;
         println!(

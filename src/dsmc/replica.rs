@@ -666,8 +666,9 @@ mod tests {
     /// followed nor moved between blocks (their arrays are kept, unread, in the gas and the
     /// scratch that swap every step), and from the window's first step they are followed. A
     /// tracked transient moved `x` at its first collision, and copying the arrays in the
-    /// exchange would shuffle them: the saving, not the result, rests on this (the goldens pin
-    /// the result's bits to those of the always-tracked stepping).
+    /// exchange would shuffle them: the saving, not the result, rests on this. (The goldens pin
+    /// the result's bits to those of the always-tracked stepping: they, not this test, catch a
+    /// window that did not clear the tracks.)
     #[test]
     fn the_transient_runs_untracked() {
         let n = 10_001;
@@ -676,9 +677,7 @@ mod tests {
         (cfg.vacf, cfg.block_size, cfg.transient) = (true, 4096, 6.0);
         let ctl = Control::default();
         let mut r = Replica::new(&cfg, 0);
-        // no step (`end` = 0) but the scratch's allocation; then marks: particle numbers in
-        // the gas's tracks, -1 in the scratch's
-        r.advance_until(&cfg, &ctl, usize::MAX, 0);
+        // marks: particle numbers in the gas's tracks, -1 in the scratch's
         let mark = |g: &mut Gas, f: &dyn Fn(usize) -> f64| {
             for c in g.x.iter_mut().chain(&mut g.p).chain(&mut g.u) {
                 c.iter_mut().enumerate().for_each(|(i, x)| *x = f(i));

@@ -99,7 +99,8 @@ impl Histograms {
     /// Bins particles `0..n` (velocity `v(i)`, spin `s(i)` in velocity units, `s` only with spin
     /// histograms), reduced by their own centred `T` and their `R`: [`Histograms::add_columns`]
     /// of the particles copied into columns (for callers whose particles are not stored as
-    /// columns, such as the MD's; the counts are the same).
+    /// columns, such as the MD's; the counts are the same; the copy allocates its columns per
+    /// call, which is per snapshot, never per collision).
     pub fn add(&mut self, n: usize, v: impl Fn(usize) -> [f64; 3], s: impl Fn(usize) -> [f64; 3]) {
         let spin = !self.w.is_empty();
         let column = |f: &dyn Fn(usize) -> [f64; 3], k: usize| (0..n).map(|i| f(i)[k]).collect();
