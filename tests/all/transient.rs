@@ -1,8 +1,8 @@
 //! The automatic transient (`--transient auto`, the default; issue 17): near-smooth spheres
 //! are run until their scaling state is reached, a near-elastic gas stops after a few
 //! stretches, a low cap is hit and reported as not reached, the decision does not depend on the
-//! thread count, a checkpoint taken during the transient resumes to the same result, and bad
-//! values are exit 2 naming the flag.
+//! thread count, a checkpoint taken during the transient resumes to the same result, bad
+//! values are exit 2 naming the flag, and the transient runs untracked.
 
 use crate::common;
 
@@ -217,4 +217,57 @@ fn the_wall_time_bound_stops_an_automatic_transient() {
     );
     // half the bound, one stretch past it and at least one batch round (seconds, not hours)
     assert!(wall < 60.0, "took {wall} s");
+}
+
+/// The transient runs untracked: through it the tracks and the VACF's origins are neither
+/// followed nor moved between blocks (their arrays are kept, unread, in the gas and the scratch
+/// that swap every step), and from the window's first step they are followed. A tracked
+/// transient moved `x` at its first collision, and copying the arrays in the exchange would
+/// shuffle them: the saving, not the result, rests on this. (The goldens pin the result's bits
+/// to those of the always-tracked stepping: they, not this test, catch a window that did not
+/// clear the tracks.) The state is marked and read through its serialised form, a checkpoint's
+/// content; the scratch is not part of it and starts as zeros.
+#[test]
+fn the_transient_runs_untracked() {
+    use dsmc::dsmc::{Control, DsmcConfig, Replica};
+    let n = 10_001;
+    let mat = dsmc::model::Material::new(0.9, 0.9, 0.4).unwrap();
+    let mut cfg = DsmcConfig::defaults(mat, n);
+    (cfg.vacf, cfg.block_size, cfg.auto_transient) = (true, 4096, true);
+    let ctl = Control::default();
+    let tracks = |r: &Replica| {
+        let j = serde_json::to_value(r).unwrap();
+        ["x", "p", "u"]
+            .map(|a| -> [Vec<f64>; 3] { serde_json::from_value(j["gas"][a].clone()).unwrap() })
+    };
+    // marks: particle numbers in the gas's tracks
+    let mut j = serde_json::to_value(Replica::new(&cfg, 0)).unwrap();
+    let marks: Vec<f64> = (0..n).map(|i| i as f64 + 1.0).collect();
+    for a in ["x", "p", "u"] {
+        j["gas"][a] = serde_json::json!([marks, marks, marks]);
+    }
+    let mut r: Replica = serde_json::from_value(j).unwrap();
+    assert!(tracks(&r).iter().flatten().all(|c| *c == marks));
+    // three steps of about one collision per particle, a stretch of the automatic transient:
+    // the gas now is the scratch of the first step, untouched
+    r.advance_transient(&cfg, &ctl, 0, 3);
+    assert!(r.steps() == 3 && !r.window_open() && r.collisions_pp() > 2.0);
+    let zero = vec![0.0; n];
+    assert!(
+        tracks(&r).iter().flatten().all(|c| *c == zero),
+        "the transient followed or moved the tracks"
+    );
+    // the window: tracked, its second batch's segment displacements in `p`, the origins set at
+    // the first batch's end
+    r.open_window();
+    r.advance(&cfg, &ctl, 2);
+    assert_eq!(r.batches(), 2);
+    let [_, p, u] = tracks(&r);
+    let moved = |a: &[Vec<f64>; 3]| a.iter().all(|c| c.iter().any(|&x| x != 0.0));
+    assert!(
+        moved(&p) && moved(&u),
+        "the window did not follow the tracks"
+    );
+    let d: Vec<_> = r.record().batches.iter().map(|b| b.d_over_de).collect();
+    assert!(d[1].is_some_and(|d| d > 0.0), "D/D_E by batch: {d:?}");
 }
