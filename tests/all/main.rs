@@ -5,6 +5,7 @@
 mod common;
 
 mod accuracy_policy;
+mod build_cost;
 mod cli;
 mod clock;
 mod collision_rule;
