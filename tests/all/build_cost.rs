@@ -53,5 +53,9 @@ fn unit_tests_do_not_step_a_replica() {
     }
     // (the scan reaches the test modules: several files have one)
     assert!(scanned >= 5, "only {scanned} test modules found");
-    assert!(found.is_empty(), "unit tests that step a replica:\n{}", found.join("\n"));
+    assert!(
+        found.is_empty(),
+        "unit tests that step a replica:\n{}",
+        found.join("\n")
+    );
 }
