@@ -1,6 +1,8 @@
 //! What switching effects off saves: smooth spheres without spin arrays against the same scene
 //! with spins forced on, and a run without displacement tracking against one with it. The
-//! variants alternate in the same run, and ratios of their best times are reported. The
+//! variants alternate in the same run (`a b a b ... a`: [`alternate`]), and each run of the
+//! second is compared with the mean of the first's two beside it: the median and quartiles of
+//! these paired ratios are reported, with the ratio of the best times. The
 //! observers of issue 17 (the VACF's origins carried with the particles, the histograms)
 //! against the same tracked run without them: `cargo bench --bench effects -- observers` runs
 //! only those.
@@ -42,29 +44,62 @@ fn observed(beta: f64, spin: bool, track: bool, vacf: bool, distributions: bool)
     }
 }
 
-/// Best stepping time of `reps` runs (the least disturbed by other load on a shared machine).
-fn best(c: &DsmcConfig, reps: usize) -> (f64, u64) {
-    let (t, coll, _) = best_with_dist(c, reps, 1);
-    (t, coll)
+/// One run's stepping time, collisions (gas and intruder) and the share of its stepping time
+/// spent binning the distributions.
+struct Run {
+    step_s: f64,
+    collisions: u64,
+    intruder_collisions: u64,
+    dist_share: f64,
 }
 
-/// [`best`] on `threads` threads, and the share of the stepping time spent binning the
-/// distributions (same runs).
-fn best_with_dist(c: &DsmcConfig, reps: usize, threads: usize) -> (f64, u64, f64) {
+fn run(c: &DsmcConfig, pool: &rayon::ThreadPool) -> Run {
+    let r = pool.install(|| run_replicas(c, 1, &Control::default()));
+    let t = &r[0].timing;
+    Run {
+        step_s: t.step_s,
+        collisions: r[0].counters.collisions,
+        intruder_collisions: r[0].counters.intruder_collisions,
+        dist_share: t.dist_s / t.step_s,
+    }
+}
+
+/// `reps` runs of `b` alternated with `reps + 1` of `a`, `a` first and last (`a0 b0 a1 b1 ...
+/// a_reps`), so that each `b_k` can be compared with the mean of the `a` runs beside it and a
+/// drift of the machine's speed reaches both sides of the comparison alike.
+fn alternate(a: &DsmcConfig, b: &DsmcConfig, reps: usize) -> (Vec<Run>, Vec<Run>) {
+    assert!(reps > 0, "at least one pair");
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
+        .num_threads(1)
         .build()
         .unwrap();
-    let mut t = f64::INFINITY;
-    let mut coll = 0;
-    let mut share = f64::INFINITY;
-    for _ in 0..reps {
-        let r = pool.install(|| run_replicas(c, 1, &Control::default()));
-        t = t.min(r[0].timing.step_s);
-        share = share.min(r[0].timing.dist_s / r[0].timing.step_s);
-        coll = r[0].counters.collisions;
+    let (mut ra, mut rb) = (Vec::new(), Vec::new());
+    for k in 0..=reps {
+        ra.push(run(a, &pool));
+        if k < reps {
+            rb.push(run(b, &pool));
+        }
     }
-    (t, coll, share)
+    (ra, rb)
+}
+
+/// `f(b_k, mean time of a_k and a_(k+1))` for each pair, sorted, as (median, lower quartile,
+/// upper quartile).
+fn paired(ra: &[Run], rb: &[Run], f: impl Fn(&Run, f64) -> f64) -> (f64, f64, f64) {
+    let mut x: Vec<f64> = (rb.iter().enumerate())
+        .map(|(k, b)| f(b, 0.5 * (ra[k].step_s + ra[k + 1].step_s)))
+        .collect();
+    x.sort_by(f64::total_cmp);
+    let q = |p: f64| x[((x.len() - 1) as f64 * p).round() as usize];
+    (q(0.5), q(0.25), q(0.75))
+}
+
+/// The least of the runs' times (as many of each: the minimum of one more would be biased low).
+fn best(r: &[Run], n: usize) -> f64 {
+    r[..n]
+        .iter()
+        .map(|r| r.step_s)
+        .fold(f64::INFINITY, f64::min)
 }
 
 fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
@@ -92,51 +127,24 @@ fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
 /// machine's speed reaches both sides of each difference alike. Printed: the median of these
 /// `reps` paired ratios, their quartiles, and (as before) the ratio of the best times.
 fn intruder_cost(reps: usize) {
-    assert!(reps > 0, "at least one pair");
     let gas = cfg(0.9, true, true);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
     for (m0, count) in [
         (2.0, gas.particles),
         (1e-3, gas.particles),
         (2.0, gas.particles / 10),
     ] {
-        let with = with_intruders(m0, count);
-        let run = |c: &DsmcConfig| pool.install(|| run_replicas(c, 1, &Control::default()));
-        let (mut ta, mut tb) = (Vec::new(), Vec::new());
-        let (mut ca, mut ci) = (0, 0);
-        for k in 0..=reps {
-            let r = run(&gas);
-            ta.push(r[0].timing.step_s);
-            ca = r[0].counters.collisions;
-            if k < reps {
-                let r = run(&with);
-                tb.push(r[0].timing.step_s);
-                ci = r[0].counters.intruder_collisions;
-            }
-        }
-        let mut ratio: Vec<f64> = (0..reps)
-            .map(|k| {
-                let a = 0.5 * (ta[k] + ta[k + 1]);
-                ((tb[k] - a) / ci as f64) / (a / ca as f64)
-            })
-            .collect();
-        ratio.sort_by(f64::total_cmp);
-        let q = |p: f64| ratio[((reps - 1) as f64 * p).round() as usize];
-        let best = |t: &[f64]| t.iter().copied().fold(f64::INFINITY, f64::min);
-        // (as many gas runs as intruder runs: the minimum of one more would be biased low)
-        let (ba, bb) = (best(&ta[..reps]), best(&tb));
+        let (ra, rb) = alternate(&gas, &with_intruders(m0, count), reps);
+        let (ca, ci) = (ra[0].collisions, rb[0].intruder_collisions);
+        let (m, q1, q3) = paired(&ra, &rb, |b, a| {
+            ((b.step_s - a) / ci as f64) / (a / ca as f64)
+        });
+        let (ba, bb) = (best(&ra, reps), best(&rb, reps));
         let per_gas = ba / ca as f64;
         let per_intruder = (bb - ba) / ci as f64;
         println!(
-            "intruders m0/m = {m0:<6} N0 = {count:<6} gas alone {ba:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with the intruders {bb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost: paired median {:.2} (quartiles {:.2}-{:.2}, {reps} pairs), best times {:.2}",
+            "intruders m0/m = {m0:<6} N0 = {count:<6} gas alone {ba:>7.3} s ({ca:.2e} gas collisions, {:.1} ns each) | with the intruders {bb:>7.3} s ({ci:.2e} intruder collisions, {:.1} ns each) | intruder/gas collision cost: paired median {m:.2} (quartiles {q1:.2}-{q3:.2}, {reps} pairs), best times {:.2}",
             1e9 * per_gas,
             1e9 * per_intruder,
-            q(0.5),
-            q(0.25),
-            q(0.75),
             per_intruder / per_gas
         );
     }
@@ -151,9 +159,9 @@ fn main() {
         return;
     }
     let only_observers = std::env::args().any(|a| a == "observers");
-    let reps = if only_observers { 5 } else { 3 };
+    let reps = if only_observers { 7 } else { 3 };
     println!(
-        "effects benchmark: N = 200000, 40 collisions per particle, 1 thread (the last line: 2), best of {reps}"
+        "effects benchmark: N = 200000, 40 collisions per particle, 1 thread (the last line: 2), {reps} pairs, alternated"
     );
     let observers = [
         (
@@ -201,16 +209,22 @@ fn main() {
         pairs.into_iter().chain(observers).collect()
     };
     for (na, a, nb, b) in all {
-        let (ta, ca) = best(&a, reps);
-        let (tb, cb, share) = best_with_dist(&b, reps, 1);
+        let (ra, rb) = alternate(&a, &b, reps);
+        let (m, q1, q3) = paired(&ra, &rb, |b, a| b.step_s / a);
+        let (ta, tb) = (best(&ra, reps), best(&rb, reps));
+        let (ca, cb) = (ra[0].collisions, rb[0].collisions);
         if b.distributions {
+            let share = rb
+                .iter()
+                .map(|r| r.dist_share)
+                .fold(f64::INFINITY, f64::min);
             println!(
-                "  (binning the distributions: {:.1} % of the stepping time of `{nb}`, same runs)",
+                "  (binning the distributions: {:.1} % of the stepping time of `{nb}`, same runs, least of {reps})",
                 100.0 * share
             );
         }
         println!(
-            "{na:<34} {:>8.3} s ({:.2e} coll/s) | {nb:<22} {:>8.3} s ({:.2e} coll/s) | time ratio {:.2}",
+            "{na:<34} {:>8.3} s ({:.2e} coll/s) | {nb:<22} {:>8.3} s ({:.2e} coll/s) | time ratio: paired median {m:.3} (quartiles {q1:.3}-{q3:.3}), best times {:.3}",
             ta,
             ca as f64 / ta,
             tb,
@@ -221,7 +235,18 @@ fn main() {
     // one replica on two threads: the blocks step in parallel, and so does the binning of a
     // snapshot (before session 10 it was serial, and its share of the time grew here: 3.2-3.5 %
     // against 2.1-2.8 % on one thread)
-    let (t2, _, share2) = best_with_dist(&observed(0.9, true, true, true, true), reps, 2);
+    let pool2 = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let r2: Vec<Run> = (0..reps)
+        .map(|_| run(&observed(0.9, true, true, true, true), &pool2))
+        .collect();
+    let t2 = best(&r2, reps);
+    let share2 = r2
+        .iter()
+        .map(|r| r.dist_share)
+        .fold(f64::INFINITY, f64::min);
     println!(
         "  (binning the distributions on 2 threads, one replica: {:.1} % of the stepping time, {t2:.3} s)",
         100.0 * share2
