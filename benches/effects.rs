@@ -83,20 +83,26 @@ fn alternate(a: &DsmcConfig, b: &DsmcConfig, reps: usize) -> (Vec<Run>, Vec<Run>
     (ra, rb)
 }
 
-/// `f(b_k, mean time of a_k and a_(k+1))` for each pair, sorted, as (median, lower quartile,
-/// upper quartile).
+/// `f(b_k, mean time of a_k and a_(k+1))` for each pair, as (median, lower quartile, upper
+/// quartile), interpolated between order statistics (R's type 7: with 3 pairs the quartiles
+/// lie halfway between the median and the extremes).
 fn paired(ra: &[Run], rb: &[Run], f: impl Fn(&Run, f64) -> f64) -> (f64, f64, f64) {
     let mut x: Vec<f64> = (rb.iter().enumerate())
         .map(|(k, b)| f(b, 0.5 * (ra[k].step_s + ra[k + 1].step_s)))
         .collect();
     x.sort_by(f64::total_cmp);
-    let q = |p: f64| x[((x.len() - 1) as f64 * p).round() as usize];
+    let q = |p: f64| {
+        let h = (x.len() - 1) as f64 * p;
+        let (lo, w) = (h.floor() as usize, h - h.floor());
+        x[lo] + w * (x[(lo + 1).min(x.len() - 1)] - x[lo])
+    };
     (q(0.5), q(0.25), q(0.75))
 }
 
-/// The least of the runs' times (as many of each: the minimum of one more would be biased low).
+/// The least of the runs' times. The `a` runs are one more than the `b` runs: their first
+/// (the coldest) is left out, so that both minima are over as many runs.
 fn best(r: &[Run], n: usize) -> f64 {
-    r[..n]
+    r[r.len() - n..]
         .iter()
         .map(|r| r.step_s)
         .fold(f64::INFINITY, f64::min)

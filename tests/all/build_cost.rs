@@ -7,15 +7,26 @@
 
 use std::path::Path;
 
-/// What starts a replica's stepping.
+/// What starts a replica's stepping: a replica itself (built, deserialised or named: there is
+/// no use for one in a unit test but to step it), or a driver of replicas.
 const STEPPING: &[&str] = &[
-    "Replica::new(",
+    "Replica",
     "run_replicas(",
     "run_replica(",
     "advance_until(",
     "advance_transient(",
     "run::run(",
 ];
+
+/// Whether `code` names one of [`STEPPING`]: the calls as written, `Replica` as a whole word
+/// (not `ReplicaRecord`).
+fn steps(code: &str) -> bool {
+    let word_end = |rest: &str| !rest.starts_with(|c: char| c.is_alphanumeric() || c == '_');
+    STEPPING.iter().any(|p| {
+        code.match_indices(p)
+            .any(|(i, _)| p.ends_with('(') || word_end(&code[i + p.len()..]))
+    })
+}
 
 fn rust_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
@@ -38,16 +49,28 @@ fn unit_tests_do_not_step_a_replica() {
     let mut scanned = 0;
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
-        // a file's unit tests are its `#[cfg(test)]` module, at its end
-        let Some(start) = text.find("#[cfg(test)]") else {
+        // a file's unit tests are its `#[cfg(test)] mod`, at its end (other items may carry
+        // the attribute before it); a test module in a file of its own is not used here
+        assert!(
+            !text.contains("mod tests;"),
+            "{}: a test module in its own file",
+            f.display()
+        );
+        let lines: Vec<&str> = text.lines().collect();
+        let Some(start) = (0..lines.len()).find(|&i| {
+            lines[i].trim_start().starts_with("#[cfg(test)]")
+                && lines[i + 1..]
+                    .iter()
+                    .find(|l| !l.trim().is_empty())
+                    .is_some_and(|l| l.trim_start().starts_with("mod "))
+        }) else {
             continue;
         };
         scanned += 1;
-        let first = text[..start].lines().count();
-        for (i, l) in text[start..].lines().enumerate() {
+        for (i, l) in lines.iter().enumerate().skip(start) {
             let code = l.split("//").next().unwrap_or("");
-            if STEPPING.iter().any(|p| code.contains(p)) {
-                found.push(format!("{}:{}: {}", f.display(), first + i + 1, l.trim()));
+            if steps(code) {
+                found.push(format!("{}:{}: {}", f.display(), i + 1, l.trim()));
             }
         }
     }

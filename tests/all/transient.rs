@@ -226,7 +226,8 @@ fn the_wall_time_bound_stops_an_automatic_transient() {
 /// shuffle them: the saving, not the result, rests on this. (The goldens pin the result's bits
 /// to those of the always-tracked stepping: they, not this test, catch a window that did not
 /// clear the tracks.) The state is marked and read through its serialised form, a checkpoint's
-/// content; the scratch is not part of it and starts as zeros.
+/// content; the scratch is not part of it and starts as zeros, and the two swap every step, so
+/// after an even number of steps the gas must hold its marks, after an odd number zeros.
 #[test]
 fn the_transient_runs_untracked() {
     use dsmc::dsmc::{Control, DsmcConfig, Replica};
@@ -248,10 +249,17 @@ fn the_transient_runs_untracked() {
     }
     let mut r: Replica = serde_json::from_value(j).unwrap();
     assert!(tracks(&r).iter().flatten().all(|c| *c == marks));
-    // three steps of about one collision per particle, a stretch of the automatic transient:
-    // the gas now is the scratch of the first step, untouched
-    r.advance_transient(&cfg, &ctl, 0, 3);
-    assert!(r.steps() == 3 && !r.window_open() && r.collisions_pp() > 2.0);
+    // two steps of about one collision per particle, a stretch of the automatic transient:
+    // the gas is again the marked one, its marks kept (not followed, copied or cleared)
+    r.advance_transient(&cfg, &ctl, 0, 2);
+    assert!(r.steps() == 2 && !r.window_open() && r.collisions_pp() > 1.5);
+    assert!(
+        tracks(&r).iter().flatten().all(|c| *c == marks),
+        "the transient followed, moved or cleared the tracks"
+    );
+    // one more: the gas now is the scratch, as it was made (zeros), untouched
+    r.advance_transient(&cfg, &ctl, 2, 3);
+    assert_eq!(r.steps(), 3);
     let zero = vec![0.0; n];
     assert!(
         tracks(&r).iter().flatten().all(|c| *c == zero),
