@@ -64,7 +64,8 @@ pub fn tail_edges() -> Vec<f64> {
         .collect()
 }
 
-/// [`tail_edges`] as an array, built once (the binning's table of guesses and edges, [`tail_table`], is built from it).
+/// [`tail_edges`] as an array, built once (the binning's table of guesses and edges,
+/// [`tail_table`], is built from it).
 fn tail_edge_array() -> &'static [f64; TAIL_BINS + 1] {
     static EDGES: std::sync::OnceLock<[f64; TAIL_BINS + 1]> = std::sync::OnceLock::new();
     EDGES.get_or_init(|| tail_edges().try_into().expect("TAIL_BINS + 1 edges"))
