@@ -104,13 +104,17 @@ impl Histograms {
     /// call, which is per snapshot, never per collision).
     pub fn add(&mut self, n: usize, v: impl Fn(usize) -> [f64; 3], s: impl Fn(usize) -> [f64; 3]) {
         let spin = !self.w.is_empty();
-        let column = |f: &dyn Fn(usize) -> [f64; 3], k: usize| (0..n).map(|i| f(i)[k]).collect();
-        let v: [Vec<f64>; 3] = std::array::from_fn(|k| column(&v, k));
-        let s: [Vec<f64>; 3] = if spin {
-            std::array::from_fn(|k| column(&s, k))
-        } else {
-            Default::default()
+        // each particle read once, its components pushed onto the columns
+        let columns = |f: &dyn Fn(usize) -> [f64; 3], m: usize| {
+            let mut c: [Vec<f64>; 3] = std::array::from_fn(|_| Vec::with_capacity(m));
+            for i in 0..m {
+                let x = f(i);
+                (0..3).for_each(|k| c[k].push(x[k]));
+            }
+            c
         };
+        let v = columns(&v, n);
+        let s = columns(&s, if spin { n } else { 0 });
         self.add_columns([&v[0], &v[1], &v[2]], [&s[0], &s[1], &s[2]]);
     }
 
