@@ -3,6 +3,12 @@
 //! Data flows one way: [`scene::Scene`] -> particle state -> stepping (DSMC or MD) ->
 //! observers -> [`report`]. The stepping code knows nothing about files.
 //!
+//! The library is three crates: `dsmc-core` (`crates/core`: [`model`], [`gas`], [`rng`],
+//! [`dsmc`], [`md`], [`observe`]), `dsmc-theory` (`crates/theory`: [`theory`]) and this one,
+//! which re-exports both under the paths used here. The first two hold the hot loops and the
+//! theory and compile optimised, in parallel; this one (scene, runs, reports, sweeps, plots, the
+//! command line) compiles unoptimised in `release` (`Cargo.toml`).
+//!
 //! # Where things live
 //!
 //! **The scene.** [`scene`] reads and validates a scene file and the flags into a
@@ -26,7 +32,7 @@
 //! of a replica: [`dsmc::Replica::advance`]. What drives the gas between collisions is
 //! [`dsmc::Drive`]: [`dsmc::Drive::Cooling`] is the HCS step (velocities and spins rescaled to
 //! `T = 1` every step), [`dsmc::Drive::WhiteNoise`] the thermostat step (two half-kicks of
-//! Gaussian noise around the collisions). The files of `src/dsmc/` are named by role: `config`,
+//! Gaussian noise around the collisions). The files of `crates/core/src/dsmc/` are named by role: `config`,
 //! `init`, `layout`, `exchange`, `step`, `open` (the opening pass), `block` (the collisions),
 //! `replica`, `batch`, `intruder`. Intruders in the
 //! tracer limit ([`dsmc::IntruderConfig`]) collide with each block's gas in the same continuous
@@ -72,23 +78,19 @@
 // Component loops `for k in 0..3` over several 3-vectors at once read better indexed.
 #![allow(clippy::needless_range_loop)]
 
+pub use dsmc_core::{dsmc, gas, md, model, observe, rng};
+pub use dsmc_theory as theory;
+
 pub mod accuracy;
 pub mod cli;
 pub mod command;
 pub mod compare;
-pub mod dsmc;
-pub mod gas;
-pub mod md;
-pub mod model;
-pub mod observe;
 pub mod plot;
 pub mod pool;
 pub mod report;
-pub mod rng;
 pub mod run;
 pub mod scene;
 pub mod sweep;
-pub mod theory;
 
 /// The program's version, recorded in every result and checkpoint (a checkpoint of another
 /// version is refused).

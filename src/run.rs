@@ -378,13 +378,15 @@ pub fn batch_value(observable: &str, b: &crate::observe::Batch) -> Option<f64> {
     }
 }
 
-/// The saved state of a DSMC run: the scene as given (flags merged in) and every replica.
+/// The saved state of a DSMC run, in postcard's encoding: this header (the scene as given,
+/// flags merged in), then every replica ([`crate::dsmc::encode_replicas`]). The two parts are
+/// the fields of one record in that encoding, the bytes of the `Checkpoint` struct this was
+/// before the replicas' part moved to the optimised crate.
 #[derive(serde::Serialize, serde::Deserialize)]
-struct Checkpoint {
+struct CheckpointHead {
     magic: String,
     version: String,
     scene_file: String,
-    replicas: Vec<Replica>,
 }
 
 // 2: the tracers store `x - v t` (no per-particle clock array)
@@ -394,14 +396,14 @@ struct Checkpoint {
 const CHECKPOINT_MAGIC: &str = "dsmc-checkpoint/6";
 
 fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(), String> {
-    let ck = Checkpoint {
+    let head = CheckpointHead {
         magic: CHECKPOINT_MAGIC.into(),
         version: crate::VERSION.into(),
         scene_file: serde_json::to_string(file).map_err(|e| e.to_string())?,
-        replicas: reps.to_vec(),
     };
-    let bytes =
-        postcard::to_stdvec(&ck).map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
+    let bytes = postcard::to_stdvec(&head)
+        .and_then(|h| crate::dsmc::encode_replicas(reps, h))
+        .map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
     let tmp = path.with_extension("ckpt.tmp");
     std::fs::write(&tmp, &bytes)
         .and_then(|_| std::fs::rename(&tmp, path))
@@ -412,21 +414,22 @@ fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(
 pub fn read_checkpoint(path: &Path) -> Result<(SceneFile, Vec<Replica>), String> {
     let bytes = std::fs::read(path)
         .map_err(|e| format!("cannot read checkpoint {}: {e}", path.display()))?;
-    let ck: Checkpoint = postcard::from_bytes(&bytes)
-        .map_err(|e| format!("{} is not a dsmc checkpoint ({e})", path.display()))?;
-    if ck.magic != CHECKPOINT_MAGIC {
+    let not_one = |e: postcard::Error| format!("{} is not a dsmc checkpoint ({e})", path.display());
+    let (head, rest) = postcard::take_from_bytes::<CheckpointHead>(&bytes).map_err(not_one)?;
+    if head.magic != CHECKPOINT_MAGIC {
         return Err(format!("{} is not a dsmc checkpoint", path.display()));
     }
-    if ck.version != crate::VERSION {
+    if head.version != crate::VERSION {
         return Err(format!(
             "checkpoint {} was written by dsmc {}, this is {}: resume with that version",
             path.display(),
-            ck.version,
+            head.version,
             crate::VERSION
         ));
     }
-    let file = SceneFile::parse(&ck.scene_file).map_err(|e| e.to_string())?;
-    Ok((file, ck.replicas))
+    let replicas = crate::dsmc::decode_replicas(rest).map_err(not_one)?;
+    let file = SceneFile::parse(&head.scene_file).map_err(|e| e.to_string())?;
+    Ok((file, replicas))
 }
 
 /// Runs a scene with options. `file` is the scene as given (saved in checkpoints); `resume`

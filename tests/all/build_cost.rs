@@ -1,11 +1,9 @@
 //! The library's unit tests stay cheap to compile: none drives a replica's stepping. The test
-//! build of the library compiles only what its tests reach, and a replica's step reaches all
-//! twelve block-step functions (six switch combinations, baseline and AVX2): one unit test that
+//! build of a library crate (`crates/core` holds the stepping) compiles only what its tests
+//! reach, and a replica's step reaches all twelve block-step functions (six switch combinations, baseline and AVX2): one unit test that
 //! did took the library's test build from 14 to 26 CPU s (validation/README.md, section 8,
 //! session 11). Such tests belong here, in tests/all/, which links the library's stepping as
 //! already compiled.
-
-use std::path::Path;
 
 /// What starts a replica's stepping: a replica itself (built, deserialised or named: there is
 /// no use for one in a unit test but to step it), or a driver of replicas.
@@ -30,8 +28,7 @@ fn steps(code: &str) -> bool {
 
 #[test]
 fn unit_tests_do_not_step_a_replica() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let files = crate::common::rust_sources(&root.join("src"));
+    let files = crate::common::library_sources();
     let mut found = Vec::new();
     let mut scanned = 0;
     for f in &files {

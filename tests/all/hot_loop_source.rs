@@ -12,17 +12,17 @@ use std::path::Path;
 
 /// The files whose code runs per collision, per candidate or per event.
 const HOT: &[&str] = &[
-    "src/dsmc/block.rs",
-    "src/dsmc/open.rs",
-    "src/dsmc/step.rs",
-    "src/dsmc/intruder.rs",
-    "src/dsmc/exchange.rs",
-    "src/model/collision.rs",
-    "src/model/kernel.rs",
-    "src/model/intruder.rs",
-    "src/rng/exponential.rs",
-    "src/md/engine.rs",
-    "src/md/tree.rs",
+    "crates/core/src/dsmc/block.rs",
+    "crates/core/src/dsmc/open.rs",
+    "crates/core/src/dsmc/step.rs",
+    "crates/core/src/dsmc/intruder.rs",
+    "crates/core/src/dsmc/exchange.rs",
+    "crates/core/src/model/collision.rs",
+    "crates/core/src/model/kernel.rs",
+    "crates/core/src/model/intruder.rs",
+    "crates/core/src/rng/exponential.rs",
+    "crates/core/src/md/engine.rs",
+    "crates/core/src/md/tree.rs",
 ];
 
 /// Code lines of `text` (comments dropped) that contain `pat`, with their line numbers.

@@ -4,33 +4,43 @@
 //! the crate root; this keeps them, and any new one, from coming back.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
 
-/// Which top-level modules each top-level module names as `crate::<module>`.
+/// Which top-level modules each top-level module names as `crate::<module>` (the modules of
+/// `dsmc`'s paths: those of `src/` and of `crates/core`, and `theory`, which is `crates/theory`;
+/// a theory file's `crate::` names its own crate's files or the modules it imports from core).
 fn graph() -> BTreeMap<String, BTreeSet<String>> {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let files = crate::common::rust_sources(&src);
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
-    for f in files {
-        let rel = f.strip_prefix(&src).unwrap().to_string_lossy().to_string();
-        let top = rel
-            .split('/')
-            .next()
-            .unwrap()
-            .trim_end_matches(".rs")
-            .to_string();
-        if top == "lib" || top == "main" {
-            continue;
-        }
-        let text = std::fs::read_to_string(&f).unwrap();
-        let deps = g.entry(top.clone()).or_default();
-        for (i, _) in text.match_indices("crate::") {
-            let name: String = text[i + 7..]
-                .chars()
-                .take_while(|c| c.is_ascii_lowercase() || *c == '_' || c.is_ascii_digit())
-                .collect();
-            if !name.is_empty() && name != top {
-                deps.insert(name);
+    for (src, whole) in crate::common::library_source_dirs() {
+        let files = crate::common::rust_sources(&src);
+        let stems: BTreeSet<String> = files
+            .iter()
+            .map(|f| f.file_stem().unwrap().to_string_lossy().to_string())
+            .collect();
+        for f in files {
+            let rel = f.strip_prefix(&src).unwrap().to_string_lossy().to_string();
+            let top = match whole {
+                Some(m) => m.to_string(),
+                None => rel
+                    .split('/')
+                    .next()
+                    .unwrap()
+                    .trim_end_matches(".rs")
+                    .to_string(),
+            };
+            if whole.is_none() && (top == "lib" || top == "main") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&f).unwrap();
+            let deps = g.entry(top.clone()).or_default();
+            for (i, _) in text.match_indices("crate::") {
+                let name: String = text[i + 7..]
+                    .chars()
+                    .take_while(|c| c.is_ascii_lowercase() || *c == '_' || c.is_ascii_digit())
+                    .collect();
+                let own = whole.is_some() && stems.contains(&name);
+                if !name.is_empty() && name != top && !own {
+                    deps.insert(name);
+                }
             }
         }
     }

@@ -194,7 +194,7 @@ fn run() -> Result<(), Box<dyn Error>> {
     let _ = writeln!(
         md,
         "## Flow in the MD box\n\nThe MD's modes at the box's smallest wavenumbers k = 2π/L (window means over the runs' batches, thermal value 1) and the box against the \
-         HCS's critical sizes (src/md/stability.rs: shear mode from the first-Sonine viscosity of rough spheres; clustering from the smooth-sphere \
+         HCS's critical sizes (crates/core/src/md/stability.rs: shear mode from the first-Sonine viscosity of rough spheres; clustering from the smooth-sphere \
          heat mode at the same ε, a reference, shown but not a verdict). Flow has begun when the shear mode's L/L_c >= 1, the density mode's window mean \
          exceeds 2, or the shear mode's exceeds 2 x its stationary value 1/(1 - (L/L_c)^2) (md.flow's criterion, revised on review after the first \
          regeneration, which had let the smooth-sphere clustering reference exempt eps = 0.1); those points' rows above are marked (flow) and not graded.\n\n{}",

@@ -118,3 +118,26 @@ pub fn rust_sources(dir: &Path) -> Vec<std::path::PathBuf> {
     out.sort();
     out
 }
+
+/// The library's source directories: the `dsmc` crate's and those of the two crates it
+/// re-exports (`crates/core`: the state, the stepping and the observers; `crates/theory`), each
+/// with the module its files belong to at the top of `dsmc`'s paths (`None`: a file's first path
+/// component names it, as in `src/`; `Some`: every file of the crate is that module).
+pub fn library_source_dirs() -> [(std::path::PathBuf, Option<&'static str>); 3] {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    [
+        (root.join("src"), None),
+        (root.join("crates/core/src"), None),
+        (root.join("crates/theory/src"), Some("theory")),
+    ]
+}
+
+/// Every `.rs` file of the library (all three crates), in path order.
+pub fn library_sources() -> Vec<std::path::PathBuf> {
+    let mut out: Vec<_> = library_source_dirs()
+        .iter()
+        .flat_map(|(d, _)| rust_sources(d))
+        .collect();
+    out.sort();
+    out
+}

@@ -236,7 +236,7 @@ pub fn raw_params(at: &PointParams, q: f64, r: f64) -> [f64; N_PAR] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::theory::poly::N_VARS;
+    use crate::poly::N_VARS;
 
     /// Deterministic pseudo-random numbers in [-1, 1) for test points (no RNG state shared).
     fn pseudo(i: u64) -> f64 {

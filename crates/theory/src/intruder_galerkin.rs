@@ -1,7 +1,7 @@
 //! The Galerkin `D0` of an intruder: its Boltzmann–Lorentz equation solved with the machinery of
-//! self-diffusion ([`crate::theory::tracer`]), with the unequal pair layout and collision map.
+//! self-diffusion ([`crate::tracer`]), with the unequal pair layout and collision map.
 //!
-//! Formulation ([`crate::theory::tracer`]'s). Rescaled time `ds = nu0 dt`,
+//! Formulation ([`crate::tracer`]'s). Rescaled time `ds = nu0 dt`,
 //! `nu0 = g2 n sigma^2 v_T` (the gas's); the intruder's reduced state is `c = v0/v_T0`,
 //! `w = s0/s_T0` with `v_T0 = sqrt(2 T0/m0)`, `s_T0 = sqrt(2 R0/(q0 m0))` (spins in velocity
 //! units, `s0 = (sigma0/2) w0`), its distribution the two-temperature Maxwellian at the
@@ -23,7 +23,7 @@
 //! `s = sqrt(1 + tau^2)`, `c_z = (tau/s) G + (1/s) K`, `c1_z = -(1/s) G + (tau/s) K`,
 //! `G = g_slot/sqrt(2)`, `K = sqrt(2) C_slot` (independent, each `N(0, 1/2)`), so that
 //! `tau c_z - c1_z = (s/sqrt(2)) g_slot`. For the identical intruder (`tau = 1`) this is exactly
-//! [`crate::theory::moments::tracer_pair`]. The collision rate in `nu0` units is then
+//! [`crate::moments::tracer_pair`]. The collision rate in `nu0` units is then
 //! `(sigma01/sigma)^2 (s/sqrt(2)) Theta(-g_slot) |g_slot|`: the measure's kernel times
 //! `(sigma01/sigma)^2 s/sqrt(2)`.
 //!
@@ -33,7 +33,7 @@
 //! `(h/theta)(zeta~/4) lap_c` (`h = 1, m0/m, 0` for equal power, same kicks, none: module docs
 //! of [`super`]). `M_ab = -<psi_a . L psi_b>`, `rhs_a = <psi_a . c>`, and
 //! `D0/D_E = tau^2 (8 sqrt(2 pi)/9) rhs . M^-1 rhs` (`D_E` the gas's). The basis is
-//! [`crate::theory::basis`]'s, orthonormalised by its Maxwellian Gram matrix before solving.
+//! [`crate::basis`]'s, orthonormalised by its Maxwellian Gram matrix before solving.
 //!
 //! The compiled-in tables of self-diffusion cover equal spheres only (their symbolic parameters
 //! are the five of the equal rule), so every element is computed at runtime, with the numbers
@@ -42,7 +42,7 @@
 //! [`MAX_ORDER_SMOOTH`] = 8 for smooth ones: one point takes 60–90 ms in a release build on one
 //! loaded core (the first call of a process about 0.25 s more, for the parameter-free tables and
 //! self-diffusion's). `D0/D` divides each order's `D0` by the gas's self-diffusion `D` of the same
-//! order ([`crate::theory::tracer::d_over_de_by_order`], the same gas), so that the truncation
+//! order ([`crate::tracer::d_over_de_by_order`], the same gas), so that the truncation
 //! of the shared machinery partly cancels and the identical intruder gives 1 at every order;
 //! the value is the last order's (the intruder's sequence stops by self-diffusion's rule).
 //!
@@ -57,13 +57,13 @@
 use rayon::prelude::*;
 
 use super::{Builder, IntruderMaterial, IntruderNoise, Temperatures};
-use crate::theory::basis::{self, TrialFunction};
-use crate::theory::moments::{N_WEIGHTS, cumulant_functions, single_averages, single_weights};
-use crate::theory::poly::{
+use crate::basis::{self, TrialFunction};
+use crate::moments::{N_WEIGHTS, cumulant_functions, single_averages, single_weights};
+use crate::poly::{
     Measure, PARTNER_SLOTS, Poly, SLOT_C, SLOT_G, SLOT_W1, SLOT_W2, V3, integrate_bilinear,
 };
-use crate::theory::sonine::Lin;
-use crate::theory::{Coefficients, TheoryError, TheoryMode, tracer};
+use crate::sonine::Lin;
+use crate::{Coefficients, TheoryError, TheoryMode, tracer};
 
 /// Highest order of a rough intruder's basis (27 functions at order 3, as for self-diffusion).
 pub const MAX_ORDER: usize = 3;
@@ -228,7 +228,7 @@ pub struct Solution {
 }
 
 /// The value and relative truncation estimate of a sequence by the self-diffusion solve's rule
-/// ([`crate::theory::tracer`] module docs; judged from order 2 on): where the steps grow twice
+/// ([`crate::tracer`] module docs; judged from order 2 on): where the steps grow twice
 /// in a row (not converged), the middle of the band of the orders around the smallest step and
 /// its half-width; where the steps shrink at least by half, the last step or its geometric
 /// tail; otherwise the larger of the last two steps, or, where those steps have one sign and
@@ -479,7 +479,7 @@ fn gas_coefficients(
 }
 
 /// Galerkin `D0/D`: the intruder's `D0/D_E` at each order over the gas's self-diffusion
-/// `D/D_E` of the same order ([`crate::theory::tracer::d_over_de_by_order`], the same gas). A
+/// `D/D_E` of the same order ([`crate::tracer::d_over_de_by_order`], the same gas). A
 /// smooth intruder in a rough gas has more orders than the gas's basis: those are divided by
 /// the gas's highest order.
 #[allow(clippy::too_many_arguments)]
@@ -708,7 +708,7 @@ mod tests {
         let a = d0_over_d(mode, eps, beta, Q, &im, noise, None, TOLERANCE).unwrap();
         let b = d0_over_d(mode, eps, beta, Q, &im, noise, Some(&maxwell), TOLERANCE).unwrap();
         assert_eq!(a, b);
-        let sonine = crate::theory::sonine::solve(mode, eps, beta, Q, true)
+        let sonine = crate::sonine::solve(mode, eps, beta, Q, true)
             .unwrap()
             .coefficients();
         let c = d0_over_d(mode, eps, beta, Q, &im, noise, Some(&sonine), TOLERANCE).unwrap();
@@ -726,7 +726,7 @@ mod tests {
     /// in the HCS and with every noise.
     #[test]
     fn the_maxwellian_temperatures_are_stationary_under_the_engine() {
-        use crate::theory::poly::integrate;
+        use crate::poly::integrate;
         let gas = Material::new(0.8, 0.5, Q).unwrap();
         for (m0, s0, q0, eps0, beta0) in [
             (0.05, 0.5, 0.3, 0.7, 0.2),

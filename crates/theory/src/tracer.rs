@@ -697,7 +697,7 @@ mod tests {
             (TheoryMode::Thermostat, 0.4, -1.0),
         ] {
             // (the Sonine theory has no solution at some points)
-            let sonine = crate::theory::sonine::solve(mode, eps, beta, 0.4, true)
+            let sonine = crate::sonine::solve(mode, eps, beta, 0.4, true)
                 .map(|s| s.coefficients())
                 .ok();
             let gases = [Some(maxwell_gas(mode, eps, beta, 0.4).unwrap()), sonine];
@@ -807,7 +807,7 @@ mod tests {
     /// middle of orders 0 and 2).
     #[test]
     fn slowly_shrinking_steps_keep_the_last_order() {
-        let gas = crate::theory::sonine::solve(TheoryMode::Hcs, 0.1, 0.9, 0.4, true)
+        let gas = crate::sonine::solve(TheoryMode::Hcs, 0.1, 0.9, 0.4, true)
             .unwrap()
             .coefficients();
         let c = d_over_de(TheoryMode::Hcs, 0.1, 0.9, 0.4, &gas, TOLERANCE).unwrap();
@@ -823,7 +823,7 @@ mod tests {
         );
         // the same rule where two steps are nearly equal (rho ~ 1, which made the geometric tail
         // blow up): the Sonine-theory gas at the paper's point
-        let gas = crate::theory::sonine::solve(TheoryMode::Hcs, 0.9, 0.9, 0.4, true)
+        let gas = crate::sonine::solve(TheoryMode::Hcs, 0.9, 0.9, 0.4, true)
             .unwrap()
             .coefficients();
         let c = d_over_de(TheoryMode::Hcs, 0.9, 0.9, 0.4, &gas, TOLERANCE).unwrap();

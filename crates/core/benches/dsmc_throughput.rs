@@ -5,8 +5,8 @@
 //! reference loops and the floors of the aim). Each row is the best of three
 //! runs; the bare-loop reference of the issue is measured first, in the same run.
 
-use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
-use dsmc::model::{Material, collide_rough, sample_contact_direction};
+use dsmc_core::dsmc::{Control, Drive, DsmcConfig, run_replicas};
+use dsmc_core::model::{Material, collide_rough, sample_contact_direction};
 use rand::{Rng as _, RngExt, SeedableRng};
 
 fn cfg(n: usize, collisions: f64) -> DsmcConfig {
@@ -28,7 +28,7 @@ fn cfg(n: usize, collisions: f64) -> DsmcConfig {
         r0: 1.0,
         seed: 1,
         series_every: usize::MAX,
-        start: dsmc::dsmc::Start::Maxwellian,
+        start: dsmc_core::dsmc::Start::Maxwellian,
         fault_nan_step: None,
         intruder: None,
     }
@@ -62,7 +62,7 @@ fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64, rep
         let init = recs.iter().map(|r| r.timing.init_s).fold(0.0, f64::max);
         let step = wall - init;
         let collisions: u64 = recs.iter().map(|r| r.counters.collisions).sum();
-        let per = |f: fn(&dsmc::observe::Timing) -> f64| {
+        let per = |f: fn(&dsmc_core::observe::Timing) -> f64| {
             1e9 * recs.iter().map(|r| f(&r.timing)).sum::<f64>() / collisions as f64
         };
         let m = Meas {
@@ -91,7 +91,7 @@ fn measure(n: usize, threads: usize, replicas: usize, total_collisions: f64, rep
 #[inline(always)]
 fn rough_loop<const FAST: bool>(n: usize, collisions: usize, seed: u64) -> f64 {
     let mat = Material::new(0.9, 0.9, 0.4).unwrap();
-    let mut rng = dsmc::rng::Rng::seed_from_u64(seed);
+    let mut rng = dsmc_core::rng::Rng::seed_from_u64(seed);
     let mut v: [Vec<f64>; 3] =
         std::array::from_fn(|_| (0..n).map(|_| rng.random::<f64>() - 0.5).collect());
     let mut s: [Vec<f64>; 3] =
@@ -191,7 +191,7 @@ fn collision_floor_wide(n: usize, collisions: usize, seed: u64) -> f64 {
 /// [`collision_floor_body`] in the instruction set the solver's block step runs.
 fn collision_floor(n: usize, collisions: usize, seed: u64) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if dsmc::dsmc::wide_instructions() {
+    if dsmc_core::dsmc::wide_instructions() {
         // SAFETY: the CPU has these features (that is what `wide_instructions` says)
         return unsafe { collision_floor_wide(n, collisions, seed) };
     }
@@ -320,11 +320,11 @@ fn main() {
     let mut best = [0.0f64; 2];
     for _ in 0..reps.max(3) {
         for (k, wide) in [false, true].into_iter().enumerate() {
-            dsmc::dsmc::set_wide_instructions(wide);
+            dsmc_core::dsmc::set_wide_instructions(wide);
             best[k] = best[k].max(measure(100_000, 1, 1, total, 1).rate);
         }
     }
-    dsmc::dsmc::set_wide_instructions(true);
+    dsmc_core::dsmc::set_wide_instructions(true);
     println!(
         "{:>10} baseline {:.3e}, wide {:.3e} collisions/s (best of {}): ratio {:.3}{}",
         "",
@@ -332,7 +332,7 @@ fn main() {
         best[1],
         reps.max(3),
         best[1] / best[0],
-        if dsmc::dsmc::wide_instructions() {
+        if dsmc_core::dsmc::wide_instructions() {
             ""
         } else {
             " (this CPU has no AVX2: both ran the baseline)"

@@ -6,10 +6,10 @@
 //! Regenerate after any change to the basis or to the collision algebra with
 //!
 //! ```text
-//! DSMC_WRITE_TRACER_TABLES=src/theory cargo test --release --lib write_tracer_tables -- --ignored
+//! DSMC_WRITE_TRACER_TABLES=src cargo test --release -p dsmc-theory --lib write_tracer_tables -- --ignored
 //! ```
 //!
-//! and `theory::tracer_tables::tests` checks a sample of the compiled-in numbers, to the bit,
+//! (a test runs in its crate's folder, `crates/theory`), and `tracer_tables::tests` checks a sample of the compiled-in numbers, to the bit,
 //! against a fresh computation in every test run (all of them: the ignored
 //! `all_embedded_elements_equal_a_fresh_computation`). Format (little-endian): the magic line, `u32 n`, the basis as `n` records
 //! `(structure, i, j, k)` of one byte each, `n` right-hand sides (5 `f64`), then the `n x n`

@@ -16,6 +16,19 @@ use rand::Rng as _;
 use rayon::prelude::*;
 use std::sync::atomic::Ordering;
 
+/// The replicas in postcard's encoding (a sequence: its length, then each replica), appended to
+/// `out`: the last field of a checkpoint, which `dsmc`'s `run` writes. Encoded here, in the crate
+/// compiled with full optimisation, because the states' millions of numbers are most of a
+/// checkpoint (the code that the encoding instantiates is compiled where it is called).
+pub fn encode_replicas(reps: &[Replica], out: Vec<u8>) -> postcard::Result<Vec<u8>> {
+    postcard::to_extend(reps, out)
+}
+
+/// The replicas from the encoding of [`encode_replicas`] (bytes after it are ignored).
+pub fn decode_replicas(bytes: &[u8]) -> postcard::Result<Vec<Replica>> {
+    postcard::from_bytes(bytes)
+}
+
 /// One replica's complete dynamical state between two steps: the particles, the clocks, the
 /// pending transform, the batch being filled and the record so far. Serialisable, so that a
 /// checkpoint restores it exactly; random streams are pure functions of (seed, replica, step,

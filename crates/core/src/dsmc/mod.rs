@@ -28,7 +28,7 @@ pub use block::{BlockStart, BlockView, CollisionStats, NoSpectator, Spectator, c
 pub use config::{Control, Drive, DsmcConfig, RunError, Start};
 pub use init::{initial_gas, initial_intruders};
 pub use intruder::IntruderConfig;
-pub use replica::{Replica, run_replica};
+pub use replica::{Replica, decode_replicas, encode_replicas, run_replica};
 pub use step::{set_wide_instructions, wide_instructions};
 
 use crate::observe::ReplicaRecord;

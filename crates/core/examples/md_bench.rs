@@ -5,9 +5,9 @@
 //! runs N = 8000 and N = 64000 (box scaled to keep `phi = 0.0146`), eps = 0.9, beta = 0.9,
 //! q = 0.4, one thread, and then a full `run_md` of 1000 collisions per particle (deep cooling).
 
-use dsmc::dsmc::Control;
-use dsmc::md::{Engine, MdConfig, random_state, run_md_with_extras};
-use dsmc::model::Material;
+use dsmc_core::dsmc::Control;
+use dsmc_core::md::{Engine, MdConfig, random_state, run_md_with_extras};
+use dsmc_core::model::Material;
 use std::time::Instant;
 
 /// CPU seconds of this thread, so that a machine shared with other jobs still gives the cost on
@@ -66,7 +66,7 @@ fn main() {
             let target = k * cfg.density().powf(-1.0 / 3.0);
             let goal = (cpp * n as f64 / 2.0) as u64;
             let (mut wall, mut s, mut events) = (0.0, 0.0, 0u64);
-            let mut stats = dsmc::md::EngineStats::default();
+            let mut stats = dsmc_core::md::EngineStats::default();
             let (mut cells, mut energy) = (0, 0.0);
             for state in &states {
                 let mut eng =

@@ -5,6 +5,15 @@
 //! spin–velocity correlation is reported both as `b`, the coefficient of `(c.w)^2 - c^2 w^2/3`,
 //! and as the paper's `bbar = 2b/3`.
 
+// Component loops `for k in 0..3` over several 3-vectors at once read better indexed.
+#![allow(clippy::needless_range_loop)]
+
+// the gas's material (and, in the tests, the random streams) under the paths the theory has
+// always used
+use dsmc_core::model;
+#[cfg(test)]
+use dsmc_core::rng;
+
 pub mod basis;
 pub mod closed;
 pub mod intruder;

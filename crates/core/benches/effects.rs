@@ -12,8 +12,8 @@
 //! runs only that.
 //! Run: `cargo bench --bench effects`.
 
-use dsmc::dsmc::{Control, Drive, DsmcConfig, run_replicas};
-use dsmc::model::Material;
+use dsmc_core::dsmc::{Control, Drive, DsmcConfig, run_replicas};
+use dsmc_core::model::Material;
 
 fn cfg(beta: f64, spin: bool, track: bool) -> DsmcConfig {
     observed(beta, spin, track, false, false)
@@ -38,7 +38,7 @@ fn observed(beta: f64, spin: bool, track: bool, vacf: bool, distributions: bool)
         r0: 1.0,
         seed: 1,
         series_every: usize::MAX,
-        start: dsmc::dsmc::Start::Maxwellian,
+        start: dsmc_core::dsmc::Start::Maxwellian,
         fault_nan_step: None,
         intruder: None,
     }
@@ -112,9 +112,9 @@ fn with_intruders(mass_ratio: f64, count: usize) -> DsmcConfig {
     let c = cfg(0.9, true, true);
     let gas = c.material;
     let material =
-        dsmc::model::IntruderMaterial::new(&gas, mass_ratio, 1.0, 0.4, 0.9, 0.9).unwrap();
+        dsmc_core::model::IntruderMaterial::new(&gas, mass_ratio, 1.0, 0.4, 0.9, 0.9).unwrap();
     DsmcConfig {
-        intruder: Some(dsmc::dsmc::IntruderConfig {
+        intruder: Some(dsmc_core::dsmc::IntruderConfig {
             material,
             count,
             spin: true,
