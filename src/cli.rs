@@ -102,7 +102,7 @@ impl OutputSink {
     }
 
     pub fn write(self, v: &serde_json::Value) -> std::io::Result<()> {
-        let text = serde_json::to_string_pretty(v)? + "\n";
+        let text = crate::json::to_string_pretty(v)? + "\n";
         match self.target {
             None => match std::io::stdout().lock().write_all(text.as_bytes()) {
                 Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),

@@ -259,7 +259,7 @@ fn theory(t: &TheoryArgs) -> u8 {
 /// Prints JSON to standard output; a closed pipe (`dsmc theory | head`) is not an error.
 fn print_json(v: &serde_json::Value) -> u8 {
     use std::io::Write;
-    let text = serde_json::to_string_pretty(v).unwrap_or_default();
+    let text = crate::json::to_string_pretty(v).unwrap_or_default();
     match writeln!(std::io::stdout().lock(), "{text}") {
         Ok(()) => 0,
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,

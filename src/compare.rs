@@ -319,7 +319,7 @@ pub fn compare_command(a: &CompareArgs) -> u8 {
             let ok = std::fs::write(p, &md_text).and_then(|_| {
                 std::fs::write(
                     &json_path,
-                    serde_json::to_string_pretty(&both).unwrap_or_default(),
+                    crate::json::to_string_pretty(&both).unwrap_or_default(),
                 )
             });
             if let Err(e) = ok {

@@ -4,10 +4,10 @@
 //! observers -> [`report`]. The stepping code knows nothing about files.
 //!
 //! The library is three crates: `dsmc-core` (`crates/core`: [`model`], [`gas`], [`rng`],
-//! [`dsmc`], [`md`], [`observe`]), `dsmc-theory` (`crates/theory`: [`theory`]) and this one,
-//! which re-exports both under the paths used here. The first two hold the hot loops and the
-//! theory and compile optimised, in parallel; this one (scene, runs, reports, sweeps, plots, the
-//! command line) compiles unoptimised in `release` (`Cargo.toml`).
+//! [`dsmc`], [`md`], [`observe`], [`json`]), `dsmc-theory` (`crates/theory`: [`theory`]) and
+//! this one, which re-exports both under the paths used here. The first two hold the hot loops
+//! and the theory and compile optimised, in parallel; this one (scene, runs, reports, sweeps,
+//! plots, the command line) compiles unoptimised in `release` (`Cargo.toml`).
 //!
 //! # Where things live
 //!
@@ -32,10 +32,9 @@
 //! of a replica: [`dsmc::Replica::advance`]. What drives the gas between collisions is
 //! [`dsmc::Drive`]: [`dsmc::Drive::Cooling`] is the HCS step (velocities and spins rescaled to
 //! `T = 1` every step), [`dsmc::Drive::WhiteNoise`] the thermostat step (two half-kicks of
-//! Gaussian noise around the collisions). The files of `crates/core/src/dsmc/` are named by role: `config`,
-//! `init`, `layout`, `exchange`, `step`, `open` (the opening pass), `block` (the collisions),
-//! `replica`, `batch`, `intruder`. Intruders in the
-//! tracer limit ([`dsmc::IntruderConfig`]) collide with each block's gas in the same continuous
+//! Gaussian noise around the collisions). The files of `crates/core/src/dsmc/` are named by
+//! role: `config`, `init`, `layout`, `exchange`, `step`, `open` (the opening pass), `block` (the
+//! collisions), `replica`, `batch`, `intruder`. Intruders in the tracer limit ([`dsmc::IntruderConfig`]) collide with each block's gas in the same continuous
 //! time, as a [`dsmc::Spectator`] of the block's Kac process with its own random stream, so the
 //! gas is the same bits with and without them.
 //!
@@ -78,7 +77,7 @@
 // Component loops `for k in 0..3` over several 3-vectors at once read better indexed.
 #![allow(clippy::needless_range_loop)]
 
-pub use dsmc_core::{dsmc, gas, md, model, observe, rng};
+pub use dsmc_core::{dsmc, gas, json, md, model, observe, rng};
 pub use dsmc_theory as theory;
 
 pub mod accuracy;

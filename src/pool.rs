@@ -82,7 +82,7 @@ fn pool_main(a: &PoolArgs, argv: &[String]) -> Result<(), PoolError> {
         let name = p.display().to_string();
         let text = std::fs::read_to_string(p)
             .map_err(|e| PoolError::BadInput(format!("{name}: cannot be read ({e})")))?;
-        let v: Value = serde_json::from_str(&text).map_err(|e| {
+        let v: Value = crate::json::parse(&text).map_err(|e| {
             PoolError::BadInput(format!("{name}: not a dsmc result file (JSON: {e})"))
         })?;
         inputs.push((name, v));
@@ -172,7 +172,7 @@ fn scene_of(name: &str, params: &Value, seed: u64, replicas: usize) -> Result<Sc
     file.remove("threads");
     file.insert("seed".into(), json!(seed));
     file.insert("replicas".into(), json!(replicas));
-    let text = serde_json::to_string(&Value::Object(file)).unwrap_or_default();
+    let text = crate::json::to_string(&Value::Object(file)).unwrap_or_default();
     SceneFile::parse(&text)
         .and_then(|f| Scene::resolve(&f, &BTreeMap::new()))
         .map_err(|e| {

@@ -402,6 +402,7 @@ fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(
         scene_file: serde_json::to_string(file).map_err(|e| e.to_string())?,
     };
     let bytes = postcard::to_stdvec(&head)
+        .map_err(|e| e.to_string())
         .and_then(|h| crate::dsmc::encode_replicas(reps, h))
         .map_err(|e| format!("cannot encode the checkpoint: {e}"))?;
     let tmp = path.with_extension("ckpt.tmp");
@@ -414,8 +415,9 @@ fn write_checkpoint(path: &Path, file: &SceneFile, reps: &[Replica]) -> Result<(
 pub fn read_checkpoint(path: &Path) -> Result<(SceneFile, Vec<Replica>), String> {
     let bytes = std::fs::read(path)
         .map_err(|e| format!("cannot read checkpoint {}: {e}", path.display()))?;
-    let not_one = |e: postcard::Error| format!("{} is not a dsmc checkpoint ({e})", path.display());
-    let (head, rest) = postcard::take_from_bytes::<CheckpointHead>(&bytes).map_err(not_one)?;
+    let not_one = |e: String| format!("{} is not a dsmc checkpoint ({e})", path.display());
+    let (head, rest) =
+        postcard::take_from_bytes::<CheckpointHead>(&bytes).map_err(|e| not_one(e.to_string()))?;
     if head.magic != CHECKPOINT_MAGIC {
         return Err(format!("{} is not a dsmc checkpoint", path.display()));
     }

@@ -70,7 +70,7 @@ pub fn read_input(path: &Path) -> Result<Input, PlotError> {
             .map(Input::Summary)
             .map_err(|e| PlotError::BadInput(format!("{name}: {what} ({e})")));
     }
-    let v: Value = serde_json::from_str(&text)
+    let v: Value = crate::json::parse(&text)
         .map_err(|e| PlotError::BadInput(format!("{name}: {what} (JSON: {e})")))?;
     match v["schema"].as_str() {
         Some("dsmc-result/1") => Ok(Input::Result(v)),

@@ -131,7 +131,7 @@ fn merge_main(a: &MergeArgs) -> Result<(), SweepError> {
             let text = std::fs::read_to_string(&path).map_err(|e| {
                 SweepError::BadInput(format!("merge input {name}: cannot be read ({e})"))
             })?;
-            let v: Value = serde_json::from_str(&text).map_err(|e| {
+            let v: Value = crate::json::parse(&text).map_err(|e| {
                 SweepError::BadInput(format!("merge input {name}: not a summary (JSON: {e})"))
             })?;
             summaries.push((name, v));

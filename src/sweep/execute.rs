@@ -74,7 +74,7 @@ fn predates_converged_theory(result: &Value) -> bool {
 fn existing(path: &Path, p: &Point) -> Prior {
     let Some(v) = std::fs::read_to_string(path)
         .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .and_then(|t| crate::json::parse(&t).ok())
     else {
         return Prior::None;
     };

@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 /// JSON as written and read back: rows are always built from parsed text, so that a row made
 /// right after a run and one made from the file later are the same to the last bit.
 pub(super) fn reparse(v: &Value) -> Value {
-    serde_json::to_string(v)
+    crate::json::to_string(v)
         .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
+        .and_then(|t| crate::json::parse(&t).ok())
         .unwrap_or(Value::Null)
 }
 
@@ -378,7 +378,7 @@ pub(super) fn write_summary(
 ) -> Result<(PathBuf, PathBuf), String> {
     let json_path = dir.join(format!("{stem}.json"));
     let csv_path = dir.join(format!("{stem}.csv"));
-    let text = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())? + "\n";
+    let text = crate::json::to_string_pretty(summary).map_err(|e| e.to_string())? + "\n";
     write_atomic(&json_path, &text)?;
     write_atomic(&csv_path, &csv_text(summary))?;
     Ok((json_path, csv_path))

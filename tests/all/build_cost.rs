@@ -1,8 +1,8 @@
 //! The library's unit tests stay cheap to compile: none drives a replica's stepping. The test
 //! build of a library crate (`crates/core` holds the stepping) compiles only what its tests
-//! reach, and a replica's step reaches all twelve block-step functions (six switch combinations, baseline and AVX2): one unit test that
-//! did took the library's test build from 14 to 26 CPU s (validation/README.md, section 8,
-//! session 11). Such tests belong here, in tests/all/, which links the library's stepping as
+//! reach, and a replica's step reaches all twelve block-step functions (six switch
+//! combinations, baseline and AVX2): one unit test that did took the library's test build from
+//! 14 to 26 CPU s (validation/README.md, section 8, session 11). Such tests belong here, in tests/all/, which links the library's stepping as
 //! already compiled.
 
 /// What starts a replica's stepping: a replica itself (built, deserialised or named: there is

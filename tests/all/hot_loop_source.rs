@@ -71,3 +71,45 @@ fn the_guard_sees_what_it_forbids() {
     assert_eq!(code_lines_with(text, "std::array::from_fn(").len(), 1);
     assert!(code_lines_with(text, "[0, 1, 2].map(").is_empty());
 }
+
+/// The per-collision and per-particle functions of the core that are generic or marked for
+/// inlining, so that a caller compiles its own copy of them at its own optimisation level.
+const PER_COLLISION: &[&str] = &[
+    "collide_rough(",
+    "collide_smooth(",
+    "collide_intruder(",
+    "collide_intruder_smooth(",
+    "sample_contact_direction(",
+    "collide_block(",
+    "collide_block::<",
+    "collide_block_with",
+    "prepare_block",
+    "add_columns(",
+    "exp1(",
+    "Engine::new(",
+];
+
+/// The `dsmc` crate (`src/`) is compiled unoptimised in `release` (Cargo.toml): it drives the
+/// core's stepping through its non-generic entry points and never runs per-collision code
+/// itself, which would be an unoptimised copy there (validation/README.md, section 8,
+/// session 12).
+#[test]
+fn the_unoptimised_crate_runs_no_per_collision_code() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut found = Vec::new();
+    let files = crate::common::rust_sources(&root.join("src"));
+    assert!(files.len() > 20, "{} files under src/", files.len());
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        for pat in PER_COLLISION {
+            for (n, l) in code_lines_with(&text, pat) {
+                found.push(format!("{}:{n}: {l}", f.display()));
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "per-collision code called from the unoptimised crate (move the loop into crates/core):\n{}",
+        found.join("\n")
+    );
+}

@@ -246,3 +246,38 @@ fn resume_with_intruders_gives_the_uninterrupted_result() {
         "the intruders' counts and MSD"
     );
 }
+
+/// The checkpoint file is one postcard record, `(magic, version, scene_file, replicas)`, as
+/// before its replicas were encoded by the core (`dsmc::dsmc::encode_replicas`, after the
+/// header that `run` writes): read as that record and written again, it is the same bytes, and
+/// its replicas are those `decode_replicas` reads after the header. (Files of the old build
+/// then resume in the new one and the other way round.)
+#[test]
+fn a_checkpoint_is_the_single_record_it_always_was() {
+    #[derive(serde::Serialize, serde::Deserialize)]
+    struct Record {
+        magic: String,
+        version: String,
+        scene_file: String,
+        replicas: Vec<dsmc::dsmc::Replica>,
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let st = dsmc(dir.path())
+        .args(["--particles", "3000", "--replicas", "2", "--transient", "5"])
+        .args(["--collisions-per-particle", "20", "--quiet"])
+        .args(["--checkpoint", "ck.bin", "--checkpoint-every-s", "1000"])
+        .args(["--out", "r.json"])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let bytes = std::fs::read(dir.path().join("ck.bin")).unwrap();
+    let rec: Record = postcard::from_bytes(&bytes).unwrap();
+    assert!(rec.magic.starts_with("dsmc-checkpoint/") && rec.replicas.len() == 2);
+    assert_eq!(postcard::to_stdvec(&rec).unwrap(), bytes);
+    let head = (&rec.magic, &rec.version, &rec.scene_file);
+    let head_len = postcard::to_stdvec(&head).unwrap().len();
+    let replicas = dsmc::dsmc::decode_replicas(&bytes[head_len..]).unwrap();
+    assert!(replicas == rec.replicas);
+    let again = dsmc::dsmc::encode_replicas(&replicas, bytes[..head_len].to_vec()).unwrap();
+    assert_eq!(again, bytes);
+}

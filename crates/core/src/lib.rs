@@ -9,6 +9,7 @@
 
 pub mod dsmc;
 pub mod gas;
+pub mod json;
 pub mod md;
 pub mod model;
 pub mod observe;

@@ -9,9 +9,10 @@
 //! DSMC_WRITE_TRACER_TABLES=src cargo test --release -p dsmc-theory --lib write_tracer_tables -- --ignored
 //! ```
 //!
-//! (a test runs in its crate's folder, `crates/theory`), and `tracer_tables::tests` checks a sample of the compiled-in numbers, to the bit,
-//! against a fresh computation in every test run (all of them: the ignored
-//! `all_embedded_elements_equal_a_fresh_computation`). Format (little-endian): the magic line, `u32 n`, the basis as `n` records
+//! (a test runs in its crate's folder, `crates/theory`), and `tracer_tables::tests` checks a
+//! sample of the compiled-in numbers, to the bit, against a fresh computation in every test run
+//! (all of them: the ignored `all_embedded_elements_equal_a_fresh_computation`). Format
+//! (little-endian): the magic line, `u32 n`, the basis as `n` records
 //! `(structure, i, j, k)` of one byte each, `n` right-hand sides (5 `f64`), then the `n x n`
 //! elements row by row, each `gram` (5 `f64`), `laplace` (5 `f64`) and, per weight, `u32` terms
 //! of 5 exponent bytes and one `f64`.

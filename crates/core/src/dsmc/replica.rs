@@ -19,14 +19,15 @@ use std::sync::atomic::Ordering;
 /// The replicas in postcard's encoding (a sequence: its length, then each replica), appended to
 /// `out`: the last field of a checkpoint, which `dsmc`'s `run` writes. Encoded here, in the crate
 /// compiled with full optimisation, because the states' millions of numbers are most of a
-/// checkpoint (the code that the encoding instantiates is compiled where it is called).
-pub fn encode_replicas(reps: &[Replica], out: Vec<u8>) -> postcard::Result<Vec<u8>> {
-    postcard::to_extend(reps, out)
+/// checkpoint (serde's code is compiled where it is called). Through postcard's `io::Write` path:
+/// the same bytes as `to_extend` in 0.38 of its instructions (129e6 against 336e6 for 24 MB).
+pub fn encode_replicas(reps: &[Replica], out: Vec<u8>) -> Result<Vec<u8>, String> {
+    postcard::to_io(reps, out).map_err(|e| e.to_string())
 }
 
 /// The replicas from the encoding of [`encode_replicas`] (bytes after it are ignored).
-pub fn decode_replicas(bytes: &[u8]) -> postcard::Result<Vec<Replica>> {
-    postcard::from_bytes(bytes)
+pub fn decode_replicas(bytes: &[u8]) -> Result<Vec<Replica>, String> {
+    postcard::from_bytes(bytes).map_err(|e| e.to_string())
 }
 
 /// One replica's complete dynamical state between two steps: the particles, the clocks, the
