@@ -27,6 +27,7 @@
 //!   leaves them out of its recommendations for the same reason).
 
 use crate::model::Mode;
+use std::collections::HashMap;
 use std::sync::OnceLock;
 
 const SYSTEMATIC_CSV: &str = include_str!("../validation/accuracy/systematic.csv");
@@ -69,6 +70,17 @@ impl Knob {
         Knob::Batch,
         Knob::Transient,
     ];
+    /// Where the knob stands in [`Knob::ALL`].
+    fn position(self) -> usize {
+        match self {
+            Knob::Particles => 0,
+            Knob::Dtau => 1,
+            Knob::Block => 2,
+            Knob::Batch => 3,
+            Knob::Transient => 4,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Knob::Particles => "particles",
@@ -142,6 +154,10 @@ struct Row {
 #[derive(Clone, Debug)]
 pub struct Study {
     rows: Vec<Row>,
+    /// The rows of each (point, observable), per knob in the order of [`Knob::ALL`], in file
+    /// order: the bounds look rows up this way thousands of times per plan, and this crate is
+    /// compiled unoptimised (a scan of all rows per lookup made a plan 36e6 instructions).
+    index: HashMap<String, HashMap<String, [Vec<usize>; 5]>>,
     /// `(point, observable, c)`: relative error of a run of `C` window collisions is `c / sqrt(C)`.
     prefactors: Vec<(String, String, f64)>,
     /// `(setting, best collisions/s)`.
@@ -268,8 +284,18 @@ impl Study {
                 ))
             })
             .collect::<Result<_, String>>()?;
+        let mut index: HashMap<String, HashMap<String, [Vec<usize>; 5]>> = HashMap::new();
+        for (i, r) in rows.iter().enumerate() {
+            let per_knob = index
+                .entry(r.point.clone())
+                .or_default()
+                .entry(r.observable.clone())
+                .or_default();
+            per_knob[r.knob.position()].push(i);
+        }
         Ok(Study {
             rows,
+            index,
             prefactors,
             timing,
         })
@@ -286,13 +312,14 @@ impl Study {
 
     fn rows_of<'a>(
         &'a self,
-        point: &'a str,
+        point: &str,
         knob: Knob,
-        observable: &'a str,
+        observable: &str,
     ) -> impl Iterator<Item = &'a Row> + 'a {
-        self.rows
-            .iter()
-            .filter(move |r| r.point == point && r.knob == knob && r.observable == observable)
+        let found = (self.index.get(point))
+            .and_then(|o| o.get(observable))
+            .map_or(&[][..], |k| &k[knob.position()][..]);
+        found.iter().map(|&i| &self.rows[i])
     }
 
     /// The studied values of a knob at the points `mode` takes it from, strictest first.
@@ -606,4 +633,17 @@ pub struct Plan {
     pub reason: Option<String>,
     /// What was changed, `"knob old -> new"`.
     pub changes: Vec<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The index keeps each knob's rows at the knob's place in `Knob::ALL`.
+    #[test]
+    fn positions_follow_the_order_of_all() {
+        for (i, k) in Knob::ALL.iter().enumerate() {
+            assert_eq!(k.position(), i, "{}", k.name());
+        }
+    }
 }
