@@ -73,20 +73,27 @@ fn the_guard_sees_what_it_forbids() {
 }
 
 /// The per-collision and per-particle functions of the core that are generic or marked for
-/// inlining, so that a caller compiles its own copy of them at its own optimisation level.
+/// inlining, so that a caller compiles its own copy of them at its own optimisation level, and
+/// the entry points that would lead `src/` to run such code itself (a block's collisions, the
+/// binning of a snapshot, an MD engine driven step by step).
 const PER_COLLISION: &[&str] = &[
     "collide_rough(",
     "collide_smooth(",
     "collide_intruder(",
     "collide_intruder_smooth(",
+    "collide_both(",
+    ".impulse(",
     "sample_contact_direction(",
     "collide_block(",
     "collide_block::<",
     "collide_block_with",
     "prepare_block",
+    "add_v(",
+    "add_vs(",
     "add_columns(",
     "exp1(",
     "Engine::new(",
+    "Engine::with_intruders(",
 ];
 
 /// The `dsmc` crate (`src/`) is compiled unoptimised in `release` (Cargo.toml): it drives the

@@ -273,6 +273,14 @@ fn a_checkpoint_is_the_single_record_it_always_was() {
     let bytes = std::fs::read(dir.path().join("ck.bin")).unwrap();
     let rec: Record = postcard::from_bytes(&bytes).unwrap();
     assert!(rec.magic.starts_with("dsmc-checkpoint/") && rec.replicas.len() == 2);
+    // each header field where the old record had it (a swap of two of them would still read
+    // back, but not resume an old file)
+    assert_eq!(rec.version, dsmc::VERSION);
+    assert!(
+        dsmc::scene::SceneFile::parse(&rec.scene_file).is_ok(),
+        "{}",
+        rec.scene_file
+    );
     assert_eq!(postcard::to_stdvec(&rec).unwrap(), bytes);
     let head = (&rec.magic, &rec.version, &rec.scene_file);
     let head_len = postcard::to_stdvec(&head).unwrap().len();

@@ -2,10 +2,10 @@
 //!
 //! serde's code is generic: it is compiled in the crate that calls `serde_json::from_str` or
 //! `to_string_pretty`, and the `dsmc` crate, where result files are read and written, is
-//! compiled unoptimised. There `dsmc pool` of two results of 20000 batches (12 MB each) took
-//! 2.0 s where the optimised build took 1.1–1.2 s, and `dsmc plot` of one 0.37 s against 0.08 s
-//! (validation/README.md, section 8, session 12). These functions are not generic, so their
-//! instantiations are this crate's.
+//! compiled unoptimised. There `dsmc plot` of a 24 MB pooled result took 0.67 and 0.72 s where
+//! the optimised build took 0.12 and 0.14 s, and `dsmc pool` of two 3.3 MB results 0.44 and
+//! 0.45 s against 0.26 and 0.27 s (validation/README.md, section 8, session 12). These functions
+//! are not generic, so their instantiations are this crate's.
 
 use serde_json::Value;
 
