@@ -751,7 +751,7 @@ fn distributions_info(
         "snapshots": batches.iter().map(|h| h.snapshots).sum::<u64>(),
         "particle_samples": batches.iter().map(|h| h.particles).sum::<f64>(),
         "coefficients": { "a20": k.a20, "a02": k.a02, "a11": k.a11, "bbar": k.bbar },
-        "curves": "maxwell: eq:disfunc with every coefficient 0; sonine: Maxwell x (1 + Sonine) with the measured coefficients, integrated over the other variables (src/observe/dist.rs); both averaged over each bin",
+        "curves": "maxwell: eq:disfunc with every coefficient 0; sonine: Maxwell x (1 + Sonine) with the measured coefficients, integrated over the other variables (dsmc::observe::dist); both averaged over each bin",
     })
 }
 
